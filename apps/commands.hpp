@@ -1,0 +1,11 @@
+// Subcommands of the dynfly program; each registers itself on the CLI11 app.
+#pragma once
+
+#include <CLI/CLI.hpp>
+
+namespace dynfly::apps {
+
+// `dynfly record`, `dynfly scenes`, `dynfly check-scene`.
+void AddSceneCommands(CLI::App& app);
+
+}  // namespace dynfly::apps

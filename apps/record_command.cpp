@@ -1,0 +1,76 @@
+#include <cstdio>
+#include <memory>
+#include <string>
+
+#include "commands.hpp"
+#include "dynfly/sim/recording.hpp"
+#include "dynfly/sim/scene.hpp"
+
+namespace dynfly::apps {
+namespace {
+
+struct RecordArgs {
+  std::string scene = "paper_scene1";
+  sim::RecordOptions options;
+};
+
+void RunRecord(const RecordArgs& args) {
+  const sim::Scene scene = sim::LoadScene(args.scene);
+  std::printf("recording %s (%s) seed %llu -> %s\n", scene.name.c_str(), scene.sensor.type.c_str(),
+              static_cast<unsigned long long>(args.options.seed), args.options.out_dir.c_str());
+  const sim::RecordSummary s = sim::Record(scene, args.options);
+  const double ratio = s.sim_wall_s > 0.0 ? s.sim_duration_s / s.sim_wall_s : 0.0;
+  std::printf("  frames             %llu (%.1f Hz, %.2f s simulated)\n", static_cast<unsigned long long>(s.frames),
+              scene.sensor.rate_hz, s.sim_duration_s);
+  std::printf("  points             %llu (%.1f %% on moving objects)\n", static_cast<unsigned long long>(s.points),
+              s.points > 0 ? 100.0 * static_cast<double>(s.moving_points) / static_cast<double>(s.points) : 0.0);
+  std::printf("  rays cast          %llu (%.2f M rays/s of simulation wall time)\n", static_cast<unsigned long long>(s.rays),
+              s.sim_wall_s > 0.0 ? 1e-6 * static_cast<double>(s.rays) / s.sim_wall_s : 0.0);
+  std::printf("  simulation         %.3f s wall, %.1f x faster than real time\n", s.sim_wall_s, ratio);
+  std::printf("  total with writing %.3f s wall\n", s.wall_s);
+  std::printf("  straight line      %s: %s\n", sim::OutcomeName(s.status.outcome), s.status.reason.c_str());
+  std::printf("  min clearance      static %.2f m, moving %.2f m\n", s.status.min_static_clearance_m,
+              s.status.min_moving_clearance_m);
+}
+
+}  // namespace
+
+void AddSceneCommands(CLI::App& app) {
+  auto args = std::make_shared<RecordArgs>();
+  CLI::App* rec = app.add_subcommand("record", "Fly the straight start-to-goal line kinematically and write the sensor stream "
+                                               "as a SemanticKITTI-style sequence (docs/recording.md)");
+  rec->add_option("scene", args->scene, "Scene file or built-in scene name")->capture_default_str();
+  rec->add_option("--out", args->options.out_dir, "Output folder")->required();
+  rec->add_option("--seed", args->options.seed, "Trial seed (world draws, phases, noise)")->capture_default_str();
+  rec->add_option("--duration", args->options.duration_s, "Seconds to record; 0: until the goal (capped by the time limit)")
+      ->capture_default_str()->check(CLI::NonNegativeNumber);
+  rec->add_option("--speed", args->options.speed_mps, "Flight speed [m/s]; 0: the scene's reference_speed_mps")
+      ->capture_default_str()->check(CLI::NonNegativeNumber);
+  rec->callback([args] { RunRecord(*args); });
+
+  CLI::App* list = app.add_subcommand("scenes", "List the built-in scenes");
+  list->callback([] {
+    for (const std::string& name : sim::BuiltinSceneNames()) {
+      const sim::Scene s = sim::LoadScene(name);
+      std::printf("%-18s %-14s %s\n", name.c_str(), s.sensor.type.c_str(), s.description.c_str());
+    }
+  });
+
+  auto check_file = std::make_shared<std::string>();
+  auto check_seed = std::make_shared<std::uint64_t>(0);
+  CLI::App* chk = app.add_subcommand("check-scene", "Validate a scene file and print what one trial of it contains");
+  chk->add_option("scene", *check_file, "Scene file or built-in scene name")->required();
+  chk->add_option("--seed", *check_seed, "Trial seed")->capture_default_str();
+  chk->callback([check_file, check_seed] {
+    const sim::Scene s = sim::LoadScene(*check_file);
+    const sim::WorldDescription w = s.Instantiate(*check_seed);
+    std::printf("%s: ok\n  name %s, sensor %s (%d rays per frame at %.1f Hz)\n  %zu static objects, %zu moving objects\n",
+                s.source.c_str(), s.name.c_str(), s.sensor.type.c_str(), s.sensor.RaysPerFrame(), s.sensor.rate_hz,
+                w.statics.size(), w.moving.size());
+    for (const sim::MovingObject& m : w.moving) {
+      std::printf("  moving %-12s %-9s %s\n", m.name.c_str(), sim::ShapeName(m.shape.type), sim::MotionModelName(m.motion));
+    }
+  });
+}
+
+}  // namespace dynfly::apps

@@ -1,0 +1,157 @@
+#include "dynfly/sim/recording.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+
+#include "dynfly/core/time.hpp"
+
+namespace dynfly::sim {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct FileCloser {
+  void operator()(std::FILE* f) const { std::fclose(f); }
+};
+using File = std::unique_ptr<std::FILE, FileCloser>;
+
+File Open(const fs::path& path, const char* mode) {
+  File f(std::fopen(path.c_str(), mode));
+  if (!f) throw Error("cannot write " + path.string() + ": " + std::strerror(errno));
+  return f;
+}
+
+void WriteAll(const fs::path& path, const void* data, std::size_t bytes) {
+  File f = Open(path, "wb");
+  if (bytes > 0 && std::fwrite(data, 1, bytes, f.get()) != bytes) throw Error("short write to " + path.string());
+  if (std::fclose(f.release()) != 0) throw Error("cannot close " + path.string());
+}
+
+void WritePose(std::FILE* f, const Pose& T) {
+  const Eigen::Matrix<double, 3, 4> m = T.Matrix3x4();
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 4; ++c) std::fprintf(f, (r == 2 && c == 3) ? "%.9e\n" : "%.9e ", m(r, c));
+}
+
+std::string FrameName(std::uint64_t i, const char* ext) {
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "%06llu%s", static_cast<unsigned long long>(i), ext);
+  return buf;
+}
+
+}  // namespace
+
+Status RecordOptions::Validate() const {
+  if (out_dir.empty()) return Status::Invalid("out_dir must not be empty");
+  return check::First({check::NonNegative("duration_s", duration_s), check::NonNegative("speed_mps", speed_mps)});
+}
+
+RecordSummary Record(const Scene& scene, const RecordOptions& options) {
+  options.Validate().ThrowIfError("record");
+  const SteadyTimer total_timer;
+  const double speed = options.speed_mps > 0.0 ? options.speed_mps : scene.reference_speed_mps;
+  const double length = (scene.goal_W - scene.start_W).norm();
+  const double duration =
+      options.duration_s > 0.0 ? options.duration_s : std::min(length / speed, scene.time_limit_s);
+
+  const fs::path dir(options.out_dir);
+  std::error_code ec;
+  fs::create_directories(dir / "velodyne", ec);
+  fs::create_directories(dir / "labels", ec);
+  if (ec) throw Error("cannot create " + dir.string() + ": " + ec.message());
+
+  Simulator sim(scene, options.seed);
+  OdometrySource odometry(scene.odometry, Scene::StreamSeed(options.seed, 3));
+  const auto trajectory = StraightLineTrajectory(scene.start_W, scene.goal_W, speed);
+
+  File poses = Open(dir / "poses.txt", "w");
+  File poses_true = Open(dir / "poses_true.txt", "w");
+  File times = Open(dir / "times.txt", "w");
+  File objects = Open(dir / "objects.csv", "w");
+  std::fprintf(objects.get(), "frame,t_s,id,name,shape,exists,x,y,z,vx,vy,vz,half_x,half_y,half_z\n");
+
+  RecordSummary summary;
+  SimulatorEvents events;
+  std::vector<std::uint32_t> labels;
+  // Advance one frame period at a time so that files are written as frames complete and memory
+  // stays bounded by one frame.
+  const double step = 1.0 / scene.sensor.rate_hz;
+  for (double t = 0.0; t < duration + 1e-9 && summary.frames < 100'000'000;) {
+    t = std::min(t + step, duration);
+    const SteadyTimer sim_timer;
+    sim.AdvanceKinematicTo(t, trajectory, events);
+    summary.sim_wall_s += sim_timer.ElapsedS();
+    for (const SensorFrame& f : events.frames) {
+      const std::uint64_t i = f.index;
+      WriteAll(dir / "velodyne" / FrameName(i, ".bin"), f.cloud.points.data(), f.cloud.points.size() * sizeof(Point));
+      labels.resize(f.truth.size());
+      for (std::size_t k = 0; k < f.truth.size(); ++k) {
+        labels[k] = KittiLabelWord(f.truth[k]);
+        summary.moving_points += f.truth[k].moving ? 1 : 0;
+      }
+      WriteAll(dir / "labels" / FrameName(i, ".label"), labels.data(), labels.size() * sizeof(std::uint32_t));
+      // The odometry pose at the frame time, as the robot would pair it by timestamp.
+      VehicleState truth = trajectory(f.cloud.stamp_s);
+      const Odometry odo = odometry.Corrupt(truth);
+      WritePose(poses.get(), odo.T_WB * sim.sensor().T_BS());
+      WritePose(poses_true.get(), f.T_WS);
+      std::fprintf(times.get(), "%.9f\n", f.cloud.stamp_s);
+      // Objects at the frame stamp (the world is at a later time now: evaluate a copy).
+      const auto& desc = sim.world().description();
+      for (std::size_t m = 0; m < desc.moving.size(); ++m) {
+        const MovingObject& obj = desc.moving[m];
+        const MovingObjectState& st = sim.world().moving_states()[m];
+        const double tau = f.cloud.stamp_s - st.clock0_s;
+        const bool armed = obj.trigger_distance_m <= 0.0 || (st.triggered && f.cloud.stamp_s >= st.clock0_s);
+        const MotionState ms = Evaluate(obj.motion, tau);
+        const bool exists = armed && f.cloud.stamp_s >= obj.appear_time_s && ms.exists;
+        const Eigen::Vector3d h = obj.shape.HalfExtent();
+        std::fprintf(objects.get(), "%llu,%.6f,%u,%s,%s,%d,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.4f,%.4f,%.4f\n",
+                     static_cast<unsigned long long>(i), f.cloud.stamp_s, sim.world().MovingId(m), obj.name.c_str(),
+                     ShapeName(obj.shape.type), exists ? 1 : 0, ms.p_W.x(), ms.p_W.y(), ms.p_W.z(), ms.v_W.x(), ms.v_W.y(),
+                     ms.v_W.z(), h.x(), h.y(), h.z());
+      }
+      ++summary.frames;
+      summary.points += f.cloud.points.size();
+      summary.rays += f.rays_cast;
+    }
+    events.clear();
+    if (t >= duration) break;
+  }
+  summary.sim_duration_s = duration;
+  summary.status = sim.status();
+
+  {
+    File calib = Open(dir / "calib.txt", "w");
+    std::fprintf(calib.get(), "Tr: 1 0 0 0 0 1 0 0 0 0 1 0\nT_BS: ");
+    WritePose(calib.get(), sim.sensor().T_BS());
+  }
+  nlohmann::ordered_json meta;
+  meta["format"] = "dynfly-sequence-1";
+  meta["scene"] = scene.name;
+  meta["scene_source"] = scene.source;
+  meta["seed"] = options.seed;
+  meta["speed_mps"] = speed;
+  meta["duration_s"] = duration;
+  meta["sensor"] = scene.sensor.type;
+  meta["sensor_rate_hz"] = scene.sensor.rate_hz;
+  meta["rays_per_frame"] = scene.sensor.RaysPerFrame();
+  meta["frames"] = summary.frames;
+  meta["points"] = summary.points;
+  meta["moving_points"] = summary.moving_points;
+  meta["moving_objects"] = sim.world().description().moving.size();
+  meta["static_objects"] = sim.world().description().statics.size();
+  meta["straight_line_outcome"] = OutcomeName(summary.status.outcome);
+  meta["straight_line_reason"] = summary.status.reason;
+  std::ofstream(dir / "sequence.json") << meta.dump(2) << "\n";
+  summary.wall_s = total_timer.ElapsedS();
+  return summary;
+}
+
+}  // namespace dynfly::sim
