@@ -1,1 +1,5 @@
-
+dynfly_add_test(world_test SOURCES world_test.cpp DEPS dynfly::sim)
+dynfly_add_test(motion_test SOURCES motion_test.cpp DEPS dynfly::sim)
+dynfly_add_test(quadrotor_test SOURCES quadrotor_test.cpp DEPS dynfly::sim)
+dynfly_add_test(sensors_test SOURCES sensors_test.cpp DEPS dynfly::sim)
+dynfly_add_test(simulator_test SOURCES simulator_test.cpp DEPS dynfly::sim)
