@@ -35,6 +35,7 @@ function(dynfly_add_test name)
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gtest_main)
   dynfly_target_options(${name})
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
-    PROPERTIES ENVIRONMENT "DYNFLY_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+  # Tests that read repository files (docs, scenes) get its path at compile time.
+  target_compile_definitions(${name} PRIVATE DYNFLY_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endfunction()

@@ -1,0 +1,14 @@
+#!/usr/bin/env bash
+# Configures and builds one flavour: build.sh release|asan. Prints the build folder.
+set -euo pipefail
+root=$(cd "$(dirname "$0")/.." && pwd)
+flavour=${1:-release}
+case "$flavour" in
+  release) dir="$root/build"; flags=(-DCMAKE_BUILD_TYPE=Release) ;;
+  asan) dir="$root/build-asan"; flags=(-DCMAKE_BUILD_TYPE=RelWithDebInfo -DDYNFLY_SANITIZE=ON) ;;
+  *) echo "build.sh: unknown flavour '$flavour' (release or asan)" >&2; exit 2 ;;
+esac
+export CCACHE_DIR=${CCACHE_DIR:-$root/.cache/ccache}
+cmake -S "$root" -B "$dir" -G Ninja "${flags[@]}" >/dev/null
+cmake --build "$dir" -- -j"$(nproc)" >&2
+echo "$dir"
