@@ -102,20 +102,17 @@ RecordSummary Record(const Scene& scene, const RecordOptions& options) {
       WritePose(poses.get(), odo.T_WB * sim.sensor().T_BS());
       WritePose(poses_true.get(), f.T_WS);
       std::fprintf(times.get(), "%.9f\n", f.cloud.stamp_s);
-      // Objects at the frame stamp (the world is at a later time now: evaluate a copy).
+      // Objects at the frame stamp (the world is at a later time now).
       const auto& desc = sim.world().description();
       for (std::size_t m = 0; m < desc.moving.size(); ++m) {
         const MovingObject& obj = desc.moving[m];
-        const MovingObjectState& st = sim.world().moving_states()[m];
-        const double tau = f.cloud.stamp_s - st.clock0_s;
-        const bool armed = obj.trigger_distance_m <= 0.0 || (st.triggered && f.cloud.stamp_s >= st.clock0_s);
-        const MotionState ms = Evaluate(obj.motion, tau);
-        const bool exists = armed && f.cloud.stamp_s >= obj.appear_time_s && ms.exists;
+        const MovingObjectState st = sim.world().MovingStateAt(m, f.cloud.stamp_s);
+        const Eigen::Vector3d& p = st.primitive.center_W;
         const Eigen::Vector3d h = obj.shape.HalfExtent();
         std::fprintf(objects.get(), "%llu,%.6f,%u,%s,%s,%d,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.4f,%.4f,%.4f\n",
                      static_cast<unsigned long long>(i), f.cloud.stamp_s, sim.world().MovingId(m), obj.name.c_str(),
-                     ShapeName(obj.shape.type), exists ? 1 : 0, ms.p_W.x(), ms.p_W.y(), ms.p_W.z(), ms.v_W.x(), ms.v_W.y(),
-                     ms.v_W.z(), h.x(), h.y(), h.z());
+                     ShapeName(obj.shape.type), st.exists ? 1 : 0, p.x(), p.y(), p.z(), st.v_W.x(), st.v_W.y(),
+                     st.v_W.z(), h.x(), h.y(), h.z());
       }
       ++summary.frames;
       summary.points += f.cloud.points.size();

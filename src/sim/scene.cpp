@@ -2,7 +2,12 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include "builtin_scenes.hpp"
+
+#include <charconv>
 #include <cmath>
+#include <filesystem>
+#include <map>
 #include <fstream>
 #include <numbers>
 #include <random>
@@ -10,14 +15,6 @@
 #include <sstream>
 
 namespace dynfly::sim {
-
-// Defined in the generated builtin_scenes.cpp (from scenes/*.yaml).
-struct BuiltinScene {
-  const char* name;
-  const char* text;
-};
-extern const BuiltinScene kBuiltinScenes[];
-extern const std::size_t kBuiltinSceneCount;
 
 namespace {
 
@@ -27,33 +24,49 @@ constexpr double kDegToRad = std::numbers::pi / 180.0;
 // and remembering which keys were used so that unknown keys are reported.
 class MapReader {
  public:
-  MapReader(const YAML::Node& node, std::string path, const std::string& file)
-      : node_(node), path_(std::move(path)), file_(file) {
-    if (!node_.IsMap()) Fail(node_, "must be a mapping of key: value");
+  // `line` (0-based) overrides the node's own mark: yaml-cpp marks an empty value at the next
+  // token, so a child reader is told the line of its key.
+  MapReader(const YAML::Node& node, std::string path, const std::string& file, int line = -1)
+      : node_(node), path_(std::move(path)), file_(file), line_(line >= 0 ? line : node.Mark().line) {
+    if (!node_.IsMap()) Fail("must be a mapping of key: value, got " + Describe(node_));
+    for (const auto& kv : node_) {
+      if (!kv.first.IsScalar()) FailAt(kv.first.Mark().line, path_.empty() ? "(top level)" : path_,
+                                       "keys must be plain words, got " + Describe(kv.first));
+      const std::string key = kv.first.Scalar();
+      const auto [it, fresh] = key_lines_.emplace(key, kv.first.Mark().line);
+      if (!fresh) FailAt(kv.first.Mark().line, Sub(key), "duplicate key (first given on line " + std::to_string(it->second + 1) + ")");
+    }
   }
 
-  [[noreturn]] void Fail(const YAML::Node& at, const std::string& message) const {
+  [[noreturn]] void FailAt(int line, const std::string& path, const std::string& message) const {
     std::ostringstream s;
     s << file_;
-    if (at.Mark().line >= 0) s << ":" << at.Mark().line + 1;
-    s << ": " << (path_.empty() ? "(top level)" : path_) << ": " << message;
+    if (line >= 0) s << ":" << line + 1;
+    s << ": " << path << ": " << message;
     throw Error(s.str());
   }
+  [[noreturn]] void Fail(const std::string& message) const {
+    FailAt(line_, path_.empty() ? "(top level)" : path_, message);
+  }
   [[noreturn]] void FailKey(const std::string& key, const std::string& message) const {
-    const YAML::Node at = node_[key] ? node_[key] : node_;
-    std::ostringstream s;
-    s << file_;
-    if (at.Mark().line >= 0) s << ":" << at.Mark().line + 1;
-    s << ": " << Sub(key) << ": " << message;
-    throw Error(s.str());
+    const auto it = key_lines_.find(key);
+    FailAt(it != key_lines_.end() ? it->second : line_, Sub(key), message);
+  }
+  [[noreturn]] void FailMissing(const std::string& key) const { Fail("missing required key '" + key + "'"); }
+  // At the value's own line where it has one (an element of a block list), else at the key.
+  [[noreturn]] void FailValue(const YAML::Node& value, const std::string& key, const std::string& message) const {
+    if (value.IsDefined() && !value.IsNull() && value.Mark().line >= 0) FailAt(value.Mark().line, Sub(key), message);
+    FailKey(key, message);
   }
 
   std::string Sub(const std::string& key) const { return path_.empty() ? key : path_ + "." + key; }
-  bool Has(const std::string& key) const { return static_cast<bool>(node_[key]); }
+  bool Has(const std::string& key) const { return key_lines_.count(key) > 0; }
   YAML::Node Node(const std::string& key) {
     used_.insert(key);
     return node_[key];
   }
+  // A reader of the mapping under `key` (which must be present).
+  MapReader Child(const std::string& key) { return MapReader(Node(key), Sub(key), file_, key_lines_.at(key)); }
   const std::string& file() const { return file_; }
 
   // Reads key into value if present; leaves the default otherwise.
@@ -67,7 +80,6 @@ class MapReader {
   void Require(const std::string& key, T& value) {
     if (!Read(key, value)) FailMissing(key);
   }
-  [[noreturn]] void FailMissing(const std::string& key) const { Fail(node_, "missing required key '" + key + "'"); }
 
   template <class T>
   T Convert(const YAML::Node& n, const std::string& key) const {
@@ -97,13 +109,8 @@ class MapReader {
 
   // Reports keys that no reader asked for.
   void Finish() const {
-    for (const auto& kv : node_) {
-      const std::string key = kv.first.Scalar();
-      if (used_.count(key) == 0) {
-        std::ostringstream s;
-        s << file_ << ":" << kv.first.Mark().line + 1 << ": " << Sub(key) << ": unknown key";
-        throw Error(s.str());
-      }
+    for (const auto& [key, line] : key_lines_) {
+      if (used_.count(key) == 0) FailAt(line, Sub(key), "unknown key");
     }
   }
 
@@ -113,7 +120,7 @@ class MapReader {
     const std::string& m = status.message();
     const std::string first = m.substr(0, m.find(' '));
     if (Has(first)) FailKey(first, m.substr(first.size() + 1));
-    Fail(node_, m);
+    Fail(m);
   }
 
   static std::string Describe(const YAML::Node& n) {
@@ -127,9 +134,19 @@ class MapReader {
   template <class T>
   T Scalar(const YAML::Node& n, const std::string& key, const char* what) const {
     T out{};
-    if (!n.IsScalar() || !YAML::convert<T>::decode(n, out)) FailKey(key, std::string("must be ") + what + ", got " + Describe(n));
+    if constexpr (std::is_same_v<T, int>) {
+      // Decimal only: yaml-cpp's own decoding reads a leading zero as octal (010 -> 8).
+      const std::string& text = n.IsScalar() ? n.Scalar() : std::string();
+      const char* first = text.data() + (text.size() > 1 && text[0] == '+' ? 1 : 0);
+      const auto [end, ec] = std::from_chars(first, text.data() + text.size(), out, 10);
+      if (!n.IsScalar() || text.empty() || ec != std::errc() || end != text.data() + text.size()) {
+        FailValue(n, key, std::string("must be ") + what + ", got " + Describe(n));
+      }
+      return out;
+    }
+    if (!n.IsScalar() || !YAML::convert<T>::decode(n, out)) FailValue(n, key, std::string("must be ") + what + ", got " + Describe(n));
     if constexpr (std::is_same_v<T, double>) {
-      if (!std::isfinite(out)) FailKey(key, "must be finite, got " + Describe(n));
+      if (!std::isfinite(out)) FailValue(n, key, "must be finite, got " + Describe(n));
     }
     return out;
   }
@@ -137,6 +154,8 @@ class MapReader {
   const YAML::Node node_;  // const: operator[] must never insert keys
   std::string path_;
   const std::string& file_;
+  int line_;
+  std::map<std::string, int> key_lines_;  // 0-based line of each key
   std::set<std::string> used_;
 };
 
@@ -218,7 +237,7 @@ MotionModel ReadMotion(MapReader& r, const Shape& shape, bool ground, bool& rand
     r.Require("b", m.b_W);
     r.Require("speed_mps", m.speed_mps);
     RequirePositive(r, "speed_mps", m.speed_mps);
-    if ((m.b_W - m.a_W).norm() < 1e-6) r.FailKey("b", "must differ from a");
+    if ((m.b_W - m.a_W).norm() < 1e-6) r.FailKey("b", "must differ from a, both are " + FormatFieldValue(m.a_W));
     m.phase = ReadPhase(r, random_phase);
     return m;
   }
@@ -249,7 +268,7 @@ MotionModel ReadMotion(MapReader& r, const Shape& shape, bool ground, bool& rand
     if (on_ground != "stop" && on_ground != "remove") r.FailKey("on_ground", "must be stop or remove, got '" + on_ground + "'");
     m.remove_on_ground = on_ground == "remove";
     m.ground_contact_z_m = ground ? shape.HalfExtent().z() : -1e6;
-    if (ground && m.p0_W.z() < m.ground_contact_z_m) r.FailKey("p0", "starts below the ground");
+    if (ground && m.p0_W.z() < m.ground_contact_z_m) r.FailKey("p0", "puts the ball's center below its radius above the ground, got " + FormatFieldValue(m.p0_W));
     return m;
   }
   if (model == "waypoints") {
@@ -258,6 +277,9 @@ MotionModel ReadMotion(MapReader& r, const Shape& shape, bool ground, bool& rand
     const YAML::Node pts = r.Node("points");
     if (!pts.IsSequence() || pts.size() < 2) r.FailKey("points", "must be a list of at least 2 points, got " + MapReader::Describe(pts));
     for (std::size_t i = 0; i < pts.size(); ++i) m.points_W.push_back(r.Convert<Eigen::Vector3d>(pts[i], "points"));
+    double length = 0.0;
+    for (std::size_t i = 1; i < m.points_W.size(); ++i) length += (m.points_W[i] - m.points_W[i - 1]).norm();
+    if (length < 1e-6) r.FailKey("points", "must not all be the same point, got " + FormatFieldValue(m.points_W.front()));
     r.Require("speed_mps", m.speed_mps);
     RequirePositive(r, "speed_mps", m.speed_mps);
     r.Read("loop", m.loop);
@@ -281,13 +303,13 @@ MovingSpec ReadMoving(const YAML::Node& n, const std::string& path, const std::s
   r.Read("name", spec.object.name);
   if (!r.Has("shape")) r.FailMissing("shape");
   {
-    MapReader sr(r.Node("shape"), r.Sub("shape"), file);
+    MapReader sr = r.Child("shape");
     spec.object.shape = ReadShape(sr);
     sr.Finish();
   }
   if (!r.Has("motion")) r.FailMissing("motion");
   {
-    MapReader mr(r.Node("motion"), r.Sub("motion"), file);
+    MapReader mr = r.Child("motion");
     spec.object.motion = ReadMotion(mr, spec.object.shape, ground, spec.random_phase);
     mr.Finish();
   }
@@ -419,28 +441,34 @@ WorldDescription Scene::Instantiate(std::uint64_t trial_seed) const {
 }
 
 Scene ParseScene(const std::string& yaml_text, const std::string& source) {
-  YAML::Node root;
+  std::vector<YAML::Node> documents;
   try {
-    root = YAML::Load(yaml_text);
+    documents = YAML::LoadAll(yaml_text);
   } catch (const YAML::Exception& e) {
     throw Error(source + ":" + std::to_string(e.mark.line + 1) + ": not valid YAML: " + e.msg);
   }
+  if (documents.size() != 1) {
+    throw Error(source + ": a scene file holds exactly one YAML document, this one holds " +
+                std::to_string(documents.size()));
+  }
+  const YAML::Node root = documents.front();
   Scene scene;
   scene.source = source;
   MapReader r(root, "", source);
   r.Require("name", scene.name);
+  if (scene.name.empty()) r.FailKey("name", "must not be empty");
   Scene::VisitFields(scene, r);
 
   if (r.Has("vehicle")) {
-    MapReader vr(r.Node("vehicle"), "vehicle", source);
+    MapReader vr = r.Child("vehicle");
     ReadOptions(vr, scene.vehicle);
   }
   if (r.Has("odometry")) {
-    MapReader orr(r.Node("odometry"), "odometry", source);
+    MapReader orr = r.Child("odometry");
     ReadOptions(orr, scene.odometry);
   }
   if (r.Has("sensor")) {
-    MapReader sr(r.Node("sensor"), "sensor", source);
+    MapReader sr = r.Child("sensor");
     std::string type = "depth_camera";
     sr.Read("type", type);
     scene.sensor = SensorOptions::Preset(type);
@@ -483,8 +511,11 @@ std::string BuiltinSceneText(const std::string& name) {
 }
 
 Scene LoadScene(const std::string& name_or_path) {
-  std::ifstream in(name_or_path);
-  if (in) {
+  // A regular file first; a directory of the same name never hides a built-in scene.
+  std::error_code ec;
+  std::ifstream in;
+  if (std::filesystem::is_regular_file(name_or_path, ec)) in.open(name_or_path);
+  if (in.is_open()) {
     std::stringstream ss;
     ss << in.rdbuf();
     return ParseScene(ss.str(), name_or_path);

@@ -78,19 +78,27 @@ Status SensorOptions::Validate() const {
                            check::Finite("extrinsic_rpy_deg", extrinsic_rpy_deg)});
   if (!s.ok()) return s;
   if (min_range_m >= max_range_m) {
-    return Status::Invalid("min_range_m (" + FormatFieldValue(min_range_m) + ") must be below max_range_m (" +
-                           FormatFieldValue(max_range_m) + ")");
+    return Status::Invalid("min_range_m must be below max_range_m, got " + FormatFieldValue(min_range_m) + " and " +
+                           FormatFieldValue(max_range_m));
   }
   if (elevation_min_deg >= elevation_max_deg) {
-    return Status::Invalid("elevation_min_deg must be below elevation_max_deg");
+    return Status::Invalid("elevation_min_deg must be below elevation_max_deg, got " + FormatFieldValue(elevation_min_deg) +
+                           " and " + FormatFieldValue(elevation_max_deg));
   }
   if (width_px < 1 || height_px < 1 || width_px * static_cast<long>(height_px) > 4'000'000) {
     return Status::Invalid("width_px x height_px must be between 1 and 4e6 pixels, got " + std::to_string(width_px) +
                            " x " + std::to_string(height_px));
   }
   if (lines < 1 || lines > 256) return Status::Invalid("lines must be in [1, 256], got " + std::to_string(lines));
-  if (batch_dt_s > 1.0 / rate_hz) return Status::Invalid("batch_dt_s must not exceed the frame period 1/rate_hz");
-  if (RaysPerFrame() > 4'000'000) return Status::Invalid("more than 4e6 rays per frame");
+  if (batch_dt_s > 1.0 / rate_hz) {
+    return Status::Invalid("batch_dt_s must not exceed the frame period 1/rate_hz = " + FormatFieldValue(1.0 / rate_hz) +
+                           ", got " + FormatFieldValue(batch_dt_s));
+  }
+  // In double first: a huge rate must not wrap around the int count.
+  const double rays = Type() == SensorType::kMid360          ? points_per_s / rate_hz
+                      : Type() == SensorType::kSpinningLidar ? lines * 360.0 / azimuth_res_deg
+                                                             : static_cast<double>(width_px) * height_px;
+  if (rays > 4e6) return Status::Invalid("more than 4e6 rays per frame: " + FormatFieldValue(rays));
   return Status::Ok();
 }
 

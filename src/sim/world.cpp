@@ -171,18 +171,25 @@ void World::SetTime(double t_s, const Eigen::Vector3d& vehicle_p_W) {
         st.clock0_s = t_s;
       }
     }
-    const bool armed = obj.trigger_distance_m <= 0.0 || st.triggered;
-    const MotionState ms = Evaluate(obj.motion, t_s - st.clock0_s);
-    st.exists = armed && t_s >= obj.appear_time_s && ms.exists;
-    st.primitive.shape = obj.shape;
-    st.primitive.center_W = ms.p_W;
-    st.v_W = st.exists ? ms.v_W : Eigen::Vector3d::Zero();
-    moving_prims_[i].center_W = ms.p_W;
+    st = MovingStateAt(i, t_s);
+    moving_prims_[i].center_W = st.primitive.center_W;
     moving_exists_[i] = st.exists ? 1 : 0;
   }
   // The BVH is refit lazily, at the first cast after a move: the simulator moves the world
   // at every physics step but casts only at sensor batches.
   moving_bvh_stale_ = !description_.moving.empty();
+}
+
+MovingObjectState World::MovingStateAt(std::size_t i, double t_s) const {
+  const MovingObject& obj = description_.moving[i];
+  MovingObjectState st = moving_states_[i];  // keeps the trigger fields
+  const bool armed = obj.trigger_distance_m <= 0.0 || (st.triggered && t_s >= st.clock0_s);
+  const MotionState ms = Evaluate(obj.motion, t_s - st.clock0_s);
+  st.exists = armed && t_s >= obj.appear_time_s && ms.exists;
+  st.primitive.shape = obj.shape;
+  st.primitive.center_W = ms.p_W;
+  st.v_W = st.exists ? ms.v_W : Eigen::Vector3d::Zero();
+  return st;
 }
 
 std::optional<RayHit> World::Cast(const Eigen::Vector3d& o_W, const Eigen::Vector3d& d_W, double min_range_m,

@@ -20,16 +20,21 @@ SensorOptions NoNoise(const std::string& type) {
   return o;
 }
 
-// A wall at x = 5 seen by the depth camera: every point has depth 5 in S (x forward).
-TEST(DepthCamera, WallAtKnownDepth) {
+// No ground; a 0.2 m thick wall whose near face is at x = face_x, extent x extent wide.
+WorldDescription Wall(double face_x, double extent) {
   WorldDescription d;
   d.ground = false;
   Primitive wall;
   wall.shape.type = ShapeType::kBox;
-  wall.shape.size = Eigen::Vector3d(0.2, 40, 40);
-  wall.center_W = Eigen::Vector3d(5.1, 0, 0);
+  wall.shape.size = Eigen::Vector3d(0.2, extent, extent);
+  wall.center_W = Eigen::Vector3d(face_x + 0.1, 0, 0);
   d.statics.push_back(wall);
-  World world(d);
+  return d;
+}
+
+// A wall at x = 5 seen by the depth camera: every point has depth 5 in S (x forward).
+TEST(DepthCamera, WallAtKnownDepth) {
+  World world(Wall(5.0, 40.0));
   SensorOptions o = NoNoise("depth_camera");
   Sensor cam(o, 1);
   ASSERT_TRUE(cam.CastNextBatch(Level({0, 0, 0}), world));
@@ -55,14 +60,7 @@ TEST(DepthCamera, WallAtKnownDepth) {
 }
 
 TEST(DepthCamera, NoiseGrowsWithDepthSquared) {
-  WorldDescription d;
-  d.ground = false;
-  Primitive wall;
-  wall.shape.type = ShapeType::kBox;
-  wall.shape.size = Eigen::Vector3d(0.2, 60, 60);
-  wall.center_W = Eigen::Vector3d(8.1, 0, 0);
-  d.statics.push_back(wall);
-  World world(d);
+  World world(Wall(8.0, 60.0));
   SensorOptions o = NoNoise("depth_camera");
   o.depth_noise_per_m = 0.002;
   Sensor cam(o, 9);
@@ -99,8 +97,6 @@ TEST(Sensors, MovingObjectPointsAreLabelledMoving) {
     for (std::size_t i = 0; i < f.cloud.size(); ++i) {
       ++total;
       const Point& p = f.cloud.points[i];
-      const double t = world.time_s();
-      (void)t;
       if (f.truth[i].moving) {
         ++moving;
         EXPECT_EQ(f.truth[i].object_id, 1u);
@@ -186,14 +182,7 @@ TEST(SpinningLidar, LinesAndColumns) {
 // A LiDAR frame taken while flying is de-skewed: a static wall comes out flat although
 // the vehicle moved 0.4 m during the frame, and time offsets span the frame.
 TEST(Mid360, FrameIsDeskewedAndTimeStamped) {
-  WorldDescription d;
-  d.ground = false;
-  Primitive wall;
-  wall.shape.type = ShapeType::kBox;
-  wall.shape.size = Eigen::Vector3d(0.2, 200, 200);
-  wall.center_W = Eigen::Vector3d(10.1, 0, 0);
-  d.statics.push_back(wall);
-  World world(d);
+  World world(Wall(10.0, 200.0));
   Sensor s(NoNoise("mid360"), 0);
   const double v = 4.0;
   while (true) {

@@ -86,6 +86,10 @@ class World {
   // True if p_W lies within margin_m of a static surface (or below the ground).
   bool InStatic(const Eigen::Vector3d& p_W, double margin_m) const;
 
+  // State of moving object i at t_s with the triggers as they stand now (t_s may be earlier
+  // than time_s(), e.g. a frame stamp; an object triggered later than t_s does not exist then).
+  MovingObjectState MovingStateAt(std::size_t i, double t_s) const;
+
   const WorldDescription& description() const { return description_; }
   const std::vector<MovingObjectState>& moving_states() const { return moving_states_; }
   std::uint32_t MovingId(std::size_t i) const { return static_cast<std::uint32_t>(i + 1); }
