@@ -26,7 +26,11 @@ find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 
 add_subdirectory(src/core)
+add_subdirectory(src/io)
+add_subdirectory(src/track)
+add_subdirectory(src/map)
 add_subdirectory(src/sim)
+add_subdirectory(src/bench)
 add_subdirectory(apps)
 
 if(DYNFLY_BUILD_TESTS)

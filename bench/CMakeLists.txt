@@ -1,7 +1,15 @@
-add_executable(sim_benchmarks sim_benchmarks.cpp)
-target_link_libraries(sim_benchmarks PRIVATE dynfly::sim benchmark::benchmark)
-dynfly_target_options(sim_benchmarks)
-if(DYNFLY_BUILD_TESTS)
-  # Smoke run so that the benchmarks cannot rot; speed is measured by running the binary by hand.
-  add_test(NAME benchmarks_smoke COMMAND sim_benchmarks --benchmark_min_time=0.01 --benchmark_filter=.)
-endif()
+# One Google Benchmark executable per module; each is smoke-run by the tests (tiny run times)
+# so that the benchmarks cannot rot. Speed is measured by running the binaries by hand.
+function(dynfly_add_benchmark name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_DEPS} benchmark::benchmark)
+  dynfly_target_options(${name})
+  if(DYNFLY_BUILD_TESTS)
+    add_test(NAME ${name}_smoke COMMAND ${name} --benchmark_min_time=0.01)
+  endif()
+endfunction()
+
+dynfly_add_benchmark(sim_benchmarks SOURCES sim_benchmarks.cpp DEPS dynfly::sim)
+dynfly_add_benchmark(map_benchmarks SOURCES map_benchmarks.cpp DEPS dynfly::map)
+dynfly_add_benchmark(track_benchmarks SOURCES track_benchmarks.cpp DEPS dynfly::track)

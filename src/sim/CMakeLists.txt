@@ -22,4 +22,4 @@ dynfly_add_library(sim
   SOURCES shapes.cpp motion.cpp world.cpp quadrotor.cpp sensors.cpp odometry.cpp scene.cpp
           simulator.cpp recording.cpp ${CMAKE_CURRENT_BINARY_DIR}/builtin_scenes.cpp
   PUBLIC_DEPS dynfly::core
-  PRIVATE_DEPS embree yaml-cpp nlohmann_json::nlohmann_json)
+  PRIVATE_DEPS dynfly::io embree yaml-cpp nlohmann_json::nlohmann_json)

@@ -10,6 +10,7 @@
 #include <memory>
 
 #include "dynfly/core/time.hpp"
+#include "dynfly/io/sequence.hpp"
 
 namespace dynfly::sim {
 namespace {
@@ -25,24 +26,6 @@ File Open(const fs::path& path, const char* mode) {
   File f(std::fopen(path.c_str(), mode));
   if (!f) throw Error("cannot write " + path.string() + ": " + std::strerror(errno));
   return f;
-}
-
-void WriteAll(const fs::path& path, const void* data, std::size_t bytes) {
-  File f = Open(path, "wb");
-  if (bytes > 0 && std::fwrite(data, 1, bytes, f.get()) != bytes) throw Error("short write to " + path.string());
-  if (std::fclose(f.release()) != 0) throw Error("cannot close " + path.string());
-}
-
-void WritePose(std::FILE* f, const Pose& T) {
-  const Eigen::Matrix<double, 3, 4> m = T.Matrix3x4();
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 4; ++c) std::fprintf(f, (r == 2 && c == 3) ? "%.9e\n" : "%.9e ", m(r, c));
-}
-
-std::string FrameName(std::uint64_t i, const char* ext) {
-  char buf[32];
-  std::snprintf(buf, sizeof(buf), "%06llu%s", static_cast<unsigned long long>(i), ext);
-  return buf;
 }
 
 }  // namespace
@@ -89,18 +72,18 @@ RecordSummary Record(const Scene& scene, const RecordOptions& options) {
     summary.sim_wall_s += sim_timer.ElapsedS();
     for (const SensorFrame& f : events.frames) {
       const std::uint64_t i = f.index;
-      WriteAll(dir / "velodyne" / FrameName(i, ".bin"), f.cloud.points.data(), f.cloud.points.size() * sizeof(Point));
+      io::WritePoints(dir / "velodyne" / io::FrameFileName(i, ".bin"), f.cloud.points);
       labels.resize(f.truth.size());
       for (std::size_t k = 0; k < f.truth.size(); ++k) {
         labels[k] = KittiLabelWord(f.truth[k]);
         summary.moving_points += f.truth[k].moving ? 1 : 0;
       }
-      WriteAll(dir / "labels" / FrameName(i, ".label"), labels.data(), labels.size() * sizeof(std::uint32_t));
+      io::WriteLabels(dir / "labels" / io::FrameFileName(i, ".label"), labels);
       // The odometry pose at the frame time, as the robot would pair it by timestamp.
       VehicleState truth = trajectory(f.cloud.stamp_s);
       const Odometry odo = odometry.Corrupt(truth);
-      WritePose(poses.get(), odo.T_WB * sim.sensor().T_BS());
-      WritePose(poses_true.get(), f.T_WS);
+      std::fputs(io::PoseLine(odo.T_WB * sim.sensor().T_BS()).c_str(), poses.get());
+      std::fputs(io::PoseLine(f.T_WS).c_str(), poses_true.get());
       std::fprintf(times.get(), "%.9f\n", f.cloud.stamp_s);
       // Objects at the frame stamp (the world is at a later time now).
       const auto& desc = sim.world().description();
@@ -126,8 +109,7 @@ RecordSummary Record(const Scene& scene, const RecordOptions& options) {
 
   {
     File calib = Open(dir / "calib.txt", "w");
-    std::fprintf(calib.get(), "Tr: 1 0 0 0 0 1 0 0 0 0 1 0\nT_BS: ");
-    WritePose(calib.get(), sim.sensor().T_BS());
+    std::fprintf(calib.get(), "Tr: 1 0 0 0 0 1 0 0 0 0 1 0\nT_BS: %s", io::PoseLine(sim.sensor().T_BS()).c_str());
   }
   nlohmann::ordered_json meta;
   meta["format"] = "dynfly-sequence-1";

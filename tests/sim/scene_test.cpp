@@ -6,8 +6,7 @@
 // in the format "test.yaml:LINE: path: message". The positive tests load every built-in scene
 // and check the seed policy, `phase: random` and the values the loader stores.
 //
-// Tests marked `// BUG:` document behaviour the loader should have and does not have yet;
-// they fail until scene.cpp (or sensors.cpp) is fixed.
+// The SceneRegression tests keep loader faults found in review fixed (each says what it was).
 #include <gtest/gtest.h>
 
 #include <unistd.h>

@@ -1,0 +1,192 @@
+#include "dynfly/bench/track_eval.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <set>
+
+#include "dynfly/core/time.hpp"
+#include "dynfly/io/sequence.hpp"
+
+namespace dynfly::bench {
+namespace {
+
+// True states of one object over the sequence, frame-indexed.
+struct ObjectTrack {
+  std::uint32_t id = 0;
+  std::vector<const io::ObjectRecord*> by_frame;  // null where absent
+};
+
+std::string HorizonKey(double h) {
+  char buf[16];
+  std::snprintf(buf, sizeof(buf), "%.1f", h);
+  return buf;
+}
+
+ErrorStats Summarize(std::vector<double> e) {
+  ErrorStats s;
+  s.count = e.size();
+  if (e.empty()) return s;
+  double sum = 0.0;
+  for (double x : e) sum += x;
+  s.mean_m = sum / static_cast<double>(e.size());
+  s.max_m = *std::max_element(e.begin(), e.end());
+  s.p95_m = Quantile(std::move(e), 0.95);
+  return s;
+}
+
+}  // namespace
+
+double Quantile(std::vector<double> values, double q) {
+  if (values.empty()) return 0.0;
+  std::sort(values.begin(), values.end());
+  const double pos = q * static_cast<double>(values.size() - 1);
+  const std::size_t lo = static_cast<std::size_t>(std::floor(pos));
+  const std::size_t hi = std::min(lo + 1, values.size() - 1);
+  return values[lo] + (pos - static_cast<double>(lo)) * (values[hi] - values[lo]);
+}
+
+TrackEvalResult EvaluateTracking(const std::string& sequence_dir, const TrackEvalOptions& options) {
+  if (options.labels != "truth") {
+    throw Error("eval-track: --labels " + options.labels +
+                ": only 'truth' is available; the detector comes with the detect module (issue 3)");
+  }
+  const io::SequenceReader seq(sequence_dir);
+  if (!seq.has_labels()) throw Error("sequence " + sequence_dir + ": no labels/ folder to take the moving points from");
+  if (seq.objects().empty()) throw Error("sequence " + sequence_dir + ": no objects.csv to score against");
+  const std::size_t frames = seq.size();
+
+  std::map<std::uint32_t, ObjectTrack> truth;
+  for (const io::ObjectRecord& r : seq.objects()) {
+    if (r.frame >= frames) continue;
+    ObjectTrack& o = truth[r.id];
+    o.id = r.id;
+    o.by_frame.resize(frames, nullptr);
+    if (r.exists) o.by_frame[r.frame] = &r;
+  }
+  const auto state_at = [&](const ObjectTrack& o, std::size_t f) { return f < frames ? o.by_frame[f] : nullptr; };
+
+  track::Tracker tracker(options.tracker);
+  TrackEvalResult res;
+  res.frames = frames;
+  std::vector<double> frame_ms;
+  std::map<std::uint32_t, std::uint32_t> last_track_of;   // object -> track
+  std::map<std::uint32_t, int> visible_frames, matched_frames;
+  std::set<std::uint32_t> confirmed_ids, matched_track_ids;
+  std::map<std::string, std::map<std::string, std::vector<double>>> errors;
+  std::size_t visible_object_frames = 0;
+  std::size_t matched_object_frames = 0;
+  track::HungarianSolver matcher;
+  std::vector<Eigen::Vector3f> points;
+
+  for (std::size_t f = 0; f < frames; ++f) {
+    const io::SequenceFrame frame = seq.Read(f);
+    points.clear();
+    std::map<std::uint32_t, int> returns;
+    for (std::size_t k = 0; k < frame.points.size(); ++k) {
+      if (!io::IsMovingLabel(frame.labels[k])) continue;
+      const Eigen::Vector3d p_W = frame.T_WS * frame.points[k].xyz().cast<double>();
+      points.push_back(p_W.cast<float>());
+      ++returns[io::LabelInstance(frame.labels[k])];
+    }
+    const SteadyTimer timer;
+    tracker.Update(frame.stamp_s, points, &frame.T_WS.p).ThrowIfError("eval-track frame " + std::to_string(f));
+    frame_ms.push_back(timer.ElapsedMs());
+
+    // Visible objects this frame and confirmed tracks.
+    std::vector<const io::ObjectRecord*> visible;
+    for (auto& [id, o] : truth) {
+      const io::ObjectRecord* r = state_at(o, f);
+      if (r != nullptr && returns[id] >= options.min_visible_points) {
+        visible.push_back(r);
+        ++visible_frames[id];
+      }
+    }
+    std::vector<const TrackedObstacle*> confirmed;
+    for (const TrackedObstacle& t : tracker.tracks()) {
+      if (tracker.IsConfirmed(t)) {
+        confirmed.push_back(&t);
+        confirmed_ids.insert(t.id);
+      }
+    }
+    visible_object_frames += visible.size();
+    Eigen::MatrixXd cost(static_cast<Eigen::Index>(visible.size()), static_cast<Eigen::Index>(confirmed.size()));
+    for (std::size_t i = 0; i < visible.size(); ++i)
+      for (std::size_t j = 0; j < confirmed.size(); ++j) cost(i, j) = (visible[i]->p_W - confirmed[j]->box.center_W).norm();
+    const track::Assignment& a = matcher.Solve(cost, options.match_gate_m);
+    for (std::size_t i = 0; i < visible.size(); ++i) {
+      const int j = a.row_to_col[i];
+      if (j < 0) continue;
+      const io::ObjectRecord& obj = *visible[i];
+      const TrackedObstacle& tr = *confirmed[static_cast<std::size_t>(j)];
+      ++matched_object_frames;
+      ++matched_frames[obj.id];
+      matched_track_ids.insert(tr.id);
+      const auto last = last_track_of.find(obj.id);
+      if (last != last_track_of.end() && last->second != tr.id) {
+        ++res.id_switches;
+        bool crossing = false;
+        for (auto& [other_id, other] : truth) {
+          const io::ObjectRecord* r = state_at(other, f);
+          if (other_id != obj.id && r != nullptr && (r->p_W - obj.p_W).norm() < options.crossing_distance_m) crossing = true;
+        }
+        if (!crossing) ++res.id_switches_outside_crossings;
+      }
+      last_track_of[obj.id] = tr.id;
+
+      // Prediction errors, classified by the true motion over [t, t + h].
+      const ObjectTrack& ot = truth.at(obj.id);
+      for (double h : options.horizons_s) {
+        const double t_target = frame.stamp_s + h;
+        std::size_t g = f;
+        while (g + 1 < frames && seq.stamp_s(g + 1) <= t_target + 1e-9) ++g;
+        if (g + 1 >= frames && seq.stamp_s(g) < t_target - 1e-6) break;  // beyond the sequence
+        const io::ObjectRecord* future = state_at(ot, g);
+        if (future == nullptr) continue;
+        bool constant = true;
+        bool falling = true;
+        for (std::size_t k = f; k <= g; ++k) {
+          const io::ObjectRecord* r = state_at(ot, k);
+          if (r == nullptr) {
+            constant = falling = false;
+            break;
+          }
+          if ((r->v_W - obj.v_W).norm() > 0.05) constant = false;
+          if (k > f) {
+            const io::ObjectRecord* prev = state_at(ot, k - 1);
+            const double dt = r->t_s - prev->t_s;
+            const double az = dt > 0.0 ? (r->v_W.z() - prev->v_W.z()) / dt : 0.0;
+            if (std::abs(az + kGravityMps2) > 0.5 || (r->v_W.head<2>() - prev->v_W.head<2>()).norm() > 0.05) falling = false;
+          }
+        }
+        bool settled = constant;
+        for (std::size_t k = f; settled && k > 0 && seq.stamp_s(k - 1) >= frame.stamp_s - options.settle_s - 1e-9; --k) {
+          const io::ObjectRecord* r = state_at(ot, k - 1);
+          settled = r != nullptr && (r->v_W - obj.v_W).norm() <= 0.05;
+        }
+        const char* cls = settled    ? "constant_velocity"
+                          : constant ? "recovering"
+                          : (falling && g > f) ? "free_fall"
+                                               : "maneuver";
+        // Interpolate the true position to exactly t + h between frames g and g + 1.
+        Eigen::Vector3d p_true = future->p_W + future->v_W * (t_target - future->t_s);
+        errors[cls][HorizonKey(h)].push_back((tr.prediction.Position(t_target) - p_true).norm());
+      }
+    }
+  }
+  for (const auto& [id, n] : visible_frames) {
+    if (n < options.min_visible_frames) continue;
+    ++res.objects;
+    if (matched_frames[id] == 0) ++res.missed_objects;
+  }
+  res.tracks_confirmed = confirmed_ids.size();
+  for (std::uint32_t id : confirmed_ids) res.false_tracks += matched_track_ids.count(id) == 0 ? 1 : 0;
+  res.matched_fraction = visible_object_frames > 0 ? static_cast<double>(matched_object_frames) / visible_object_frames : 0.0;
+  for (auto& [cls, by_h] : errors)
+    for (auto& [h, e] : by_h) res.prediction_error[cls][h] = Summarize(std::move(e));
+  res.ms_per_frame_median = Quantile(frame_ms, 0.5);
+  res.ms_per_frame_p99 = Quantile(frame_ms, 0.99);
+  return res;
+}
+
+}  // namespace dynfly::bench

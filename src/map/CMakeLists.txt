@@ -1,0 +1,3 @@
+dynfly_add_library(map
+  SOURCES occupancy_map.cpp
+  PUBLIC_DEPS dynfly::core)

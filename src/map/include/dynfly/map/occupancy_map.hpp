@@ -1,0 +1,182 @@
+// The two-layer robocentric occupancy map (spec 30): ROG-Map's probabilistic layer built
+// from STATIC points only, plus a binary dynamic layer swept by the tracks' predictions.
+//
+// Window: a box of N = window_size / resolution cells per axis around the robot, one flat
+// array per layer allocated once and addressed as a ring buffer (local index = global cell
+// index mod N). When the robot is more than slide_threshold_m from the window's center cell
+// the window jumps to the robot's cell; only the slabs that leave are reset, nothing is copied.
+// Outside the window a cell is unknown.
+//
+// Static layer: log-odds per cell. A ray from the sensor to each point marks the cells it
+// crosses as misses (3D DDA) and the end cell as a hit; in one batch a hit wins over misses.
+// With dedupe_end_cells (default) only the first point of each end cell casts its ray (hit
+// rays and rays cut at the range apart).
+// A point beyond ray_range_m is pulled back to the range and counts as misses only. A cell is
+// occupied when its probability is >= p_occ, free when <= p_free, unknown in between (and
+// before any update). Inflation by inflation_radius_m is kept incrementally: a cell that
+// becomes occupied (or stops being) adds (or removes) one count on every cell of a ball of
+// that radius around it, so the cost follows the changes, not the map size.
+// Cost: O(cells crossed) per batch plus O(changed cells * kernel); a point query is O(1).
+//
+// Dynamic layer: binary. UpdateDynamic() clears the cells it marked last time, then marks
+// every cell that the track's cuboid, inflated by inflation_radius_m + speed_inflation_s *
+// speed, touches at any time of the prediction horizon: an exact sweep for predictions of
+// degree <= 2 (per xy column, the time intervals in which the moving box covers it, then the
+// z range of the center over them, apex included), so a fast or curving object leaves no
+// gaps and every cell is written once per track, as runs along z.
+// Cost: proportional to the columns of the swept footprint (a memset per column run), and
+// clearing to the runs marked last time.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "dynfly/core/obstacle.hpp"
+#include "dynfly/core/options.hpp"
+
+namespace dynfly::map {
+
+struct MapOptions {
+  double resolution_m = 0.1;                                  // cell size; issue 5 / ROG-Map configs use 0.1
+  Eigen::Vector3d window_size_m = Eigen::Vector3d(20, 20, 6); // spec 30 example window
+  double slide_threshold_m = 0.3;                             // spec 30
+  double ray_range_m = 5.0;                                   // rays are cut here (miss-only beyond); issue 5
+  double p_hit = 0.9;                                         // spec 30 / ROG-Map
+  double p_miss = 0.49;
+  double p_free = 0.499;
+  double p_occ = 0.85;
+  double p_min = 0.12;                                        // clamp
+  double p_max = 0.98;
+  double inflation_radius_m = 0.3;                            // d_rad; spec 30
+  double speed_inflation_s = 0.01;                            // k of d_rad + k * speed; the paper
+  double horizon_s = 1.5;                                     // prediction horizon swept by the dynamic layer (N * dt)
+  bool dedupe_end_cells = true;                               // one ray per end cell and batch (ROG-Map's input filter)
+
+  template <class Self, class V>
+  static void VisitFields(Self& s, V& v) {
+    v("resolution_m", s.resolution_m, "m", "cell size");
+    v("window_size_m", s.window_size_m, "m", "size of the robocentric window per axis");
+    v("slide_threshold_m", s.slide_threshold_m, "m", "the window jumps when the robot is this far from its center");
+    v("ray_range_m", s.ray_range_m, "m", "rays are cut at this range; beyond it points count as misses only");
+    v("p_hit", s.p_hit, "-", "hit probability of the sensor model");
+    v("p_miss", s.p_miss, "-", "miss probability of the sensor model");
+    v("p_free", s.p_free, "-", "a cell at or below this probability is free");
+    v("p_occ", s.p_occ, "-", "a cell at or above this probability is occupied");
+    v("p_min", s.p_min, "-", "lower clamp of the cell probability");
+    v("p_max", s.p_max, "-", "upper clamp of the cell probability");
+    v("inflation_radius_m", s.inflation_radius_m, "m", "static obstacles are inflated by this radius (d_rad)");
+    v("speed_inflation_s", s.speed_inflation_s, "s", "dynamic cuboids are inflated by d_rad + this * speed");
+    v("horizon_s", s.horizon_s, "s", "prediction horizon swept into the dynamic layer");
+    v("dedupe_end_cells", s.dedupe_end_cells, "-", "cast one ray per end cell and batch (the first point in it)");
+  }
+  Status Validate() const;
+};
+
+enum class CellState : std::uint8_t { kUnknown = 0, kFree = 1, kOccupied = 2 };
+// How a query treats unknown cells (and cells outside the window).
+enum class UnknownIs : std::uint8_t { kFree = 0, kOccupied = 1 };
+
+struct MapStats {
+  std::size_t rays = 0;
+  std::size_t cells_visited = 0;  // DDA steps of the last static update
+  std::size_t cells_changed = 0;  // occupied-state changes of the last static update
+  std::size_t dynamic_cells = 0;  // cell marks of the last dynamic update (a cell two tracks sweep counts twice)
+  double static_update_ms = 0.0;
+  double dynamic_update_ms = 0.0;
+  std::size_t slides = 0;
+};
+
+class OccupancyMap {
+ public:
+  using Cell = Eigen::Vector3i;  // global cell index: floor(p / resolution)
+
+  explicit OccupancyMap(const MapOptions& options = {});
+
+  // Moves the window to the robot (when it is more than slide_threshold_m from the center).
+  // Refuses a non-finite position or one farther than 1e6 m from the world origin.
+  Status SetRobotPosition(const Eigen::Vector3d& p_W);
+  // One batch of static points seen from origin_W (which must lie in the window).
+  Status InsertStaticPoints(const Eigen::Vector3d& origin_W, const std::vector<Eigen::Vector3f>& points_W);
+  // Replaces the dynamic layer with the sweep of `tracks` over [t_now_s, t_now_s + horizon_s].
+  Status UpdateDynamic(const std::vector<TrackedObstacle>& tracks, double t_now_s);
+  void ClearDynamic();
+
+  // Queries. Cells outside the window are unknown.
+  Cell CellOf(const Eigen::Vector3d& p_W) const;
+  Eigen::Vector3d CellCenter(const Cell& c) const;
+  bool InWindow(const Cell& c) const;
+  CellState StaticState(const Cell& c) const;
+  double StaticProbability(const Cell& c) const;
+  bool StaticOccupied(const Cell& c, UnknownIs unknown) const;     // raw
+  bool StaticInflated(const Cell& c, UnknownIs unknown) const;     // within d_rad of an occupied cell
+  bool DynamicOccupied(const Cell& c) const;
+  // Occupied in either layer (static inflated, or dynamic).
+  bool Blocked(const Cell& c, UnknownIs unknown) const;
+  bool Blocked(const Eigen::Vector3d& p_W, UnknownIs unknown) const;
+  // True if no cell crossed by the segment a-b is blocked (inflated static or dynamic).
+  bool LineOfSight(const Eigen::Vector3d& a_W, const Eigen::Vector3d& b_W, UnknownIs unknown) const;
+  // Centers of the raw occupied static cells in the box [lo, hi] (the corridor builder's input).
+  void StaticOccupiedPoints(const Eigen::Vector3d& lo_W, const Eigen::Vector3d& hi_W, std::vector<Eigen::Vector3d>& out) const;
+  // Number of occupied cells within the inflation ball of c (what StaticInflated tests).
+  int InflationCount(const Cell& c) const;
+
+  const MapOptions& options() const { return options_; }
+  const Cell& window_min() const { return window_min_; }  // global index of the window's first cell
+  const Eigen::Vector3i& size() const { return n_; }
+  const MapStats& stats() const { return stats_; }
+  std::size_t MemoryBytes() const;
+  const std::vector<Eigen::Vector3i>& InflationKernel() const { return kernel_; }
+
+ private:
+  std::size_t Local(const Cell& c) const;  // c must be in the window
+  void SetOccupied(const Cell& c, std::size_t li, bool occupied);
+  void Slide(const Cell& new_min);
+  void SetWindowMin(const Cell& c);
+  void MarkSweep(const TrackedObstacle& track, double t_now_s);
+  // Up to three time intervals of [0, H].
+  struct Intervals {
+    double lo[3] = {0, 0, 0};
+    double hi[3] = {0, 0, 0};
+    int count = 0;
+  };
+  struct Range {
+    double lo, hi;
+  };
+  // {s in [0, H] : lo <= a + b s + c s^2 <= hi}.
+  static Intervals Band(double a, double b, double c, double lo, double hi, double H);
+  // Range of a + b s + c s^2 over [s0, s1].
+  static Range AxisRange(double a, double b, double c, double s0, double s1);
+  std::vector<Intervals> sweep_x_, sweep_y_;
+  void Mark(const Cell& c);
+  void MarkColumn(int x, int y, int z0, int z1);
+  void MarkRun(std::size_t start, std::size_t length);
+
+  MapOptions options_;
+  Eigen::Vector3i n_;
+  Cell window_min_;
+  bool placed_ = false;
+  double inv_res_ = 10.0;
+  float l_hit_, l_miss_, l_free_, l_occ_, l_min_, l_max_;
+  std::vector<float> log_odds_;
+  std::vector<std::uint8_t> occupied_;
+  std::vector<std::uint16_t> inflation_;
+  std::vector<std::uint8_t> dynamic_;
+  struct Run {
+    std::uint32_t start;
+    std::uint32_t length;
+  };
+  std::vector<Run> marked_;  // runs of dynamic cells marked by the last update
+  std::vector<std::uint64_t> touched_bits_, hit_bits_;  // per cell, for the current batch; cleared after it
+  std::vector<std::uint32_t> band_stamp_;  // visit marks while sliding
+  std::uint32_t batch_ = 0;
+  Eigen::Vector3i window_min_local_;       // local index of window_min_, per axis
+  std::vector<std::uint32_t> misses_;  // every cell touched by the current batch: the first touched_count_
+  std::size_t touched_count_ = 0;
+  std::vector<std::uint32_t> axis_table_;
+  std::vector<std::uint64_t> end_bits_, end_cut_bits_;  // end cells already cast in the batch (hit / cut rays)
+  std::vector<std::uint32_t> ends_;  // per-axis local offsets of the unwrapped window coordinate
+  std::vector<Eigen::Vector3i> kernel_;
+  MapStats stats_;
+};
+
+}  // namespace dynfly::map

@@ -1,0 +1,704 @@
+#include "dynfly/map/occupancy_map.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+
+#include "dynfly/core/time.hpp"
+
+namespace dynfly::map {
+namespace {
+
+float Logit(double p) { return static_cast<float>(std::log(p / (1.0 - p))); }
+
+// floor() as an int without a libm call (the baseline x86-64 target has no SSE4.1 round).
+inline int FloorToInt(double x) {
+  const int i = static_cast<int>(x);
+  return i - (x < static_cast<double>(i) ? 1 : 0);
+}
+inline int FloorToInt(float x) {
+  const int i = static_cast<int>(x);
+  return i - (x < static_cast<float>(i) ? 1 : 0);
+}
+
+int Mod(int a, int n) {
+  const int r = a % n;
+  return r < 0 ? r + n : r;
+}
+
+struct Box {
+  Eigen::Vector3i lo;  // inclusive
+  Eigen::Vector3i hi;  // exclusive
+  bool Empty() const { return (hi.array() <= lo.array()).any(); }
+  bool Contains(const Eigen::Vector3i& c) const { return (c.array() >= lo.array()).all() && (c.array() < hi.array()).all(); }
+};
+
+template <class F>
+void ForEach(const Box& b, F&& f) {
+  if (b.Empty()) return;
+  for (int x = b.lo.x(); x < b.hi.x(); ++x)
+    for (int y = b.lo.y(); y < b.hi.y(); ++y)
+      for (int z = b.lo.z(); z < b.hi.z(); ++z) f(Eigen::Vector3i(x, y, z));
+}
+
+// W_a minus W_b as three disjoint boxes (both windows of the same size).
+std::vector<Box> Difference(const Box& a, const Box& b) {
+  Box keep{a.lo.cwiseMax(b.lo), a.hi.cwiseMin(b.hi)};
+  if (keep.Empty()) return {a};
+  std::vector<Box> out;
+  Box rest = a;
+  for (int axis = 0; axis < 3; ++axis) {
+    // The part of `rest` outside keep along this axis (one side only: the windows are shifted).
+    if (rest.lo[axis] < keep.lo[axis]) {
+      Box s = rest;
+      s.hi[axis] = keep.lo[axis];
+      out.push_back(s);
+    }
+    if (rest.hi[axis] > keep.hi[axis]) {
+      Box s = rest;
+      s.lo[axis] = keep.hi[axis];
+      out.push_back(s);
+    }
+    rest.lo[axis] = keep.lo[axis];
+    rest.hi[axis] = keep.hi[axis];
+  }
+  return out;
+}
+
+// Insertion sort for the tiny arrays of the sweep (std::sort trips GCC 12's -Warray-bounds
+// on fixed arrays of fewer than 16 elements).
+template <class T, class Less>
+void SmallSort(T* v, int n, Less less) {
+  for (int i = 1; i < n; ++i) {
+    const T x = v[i];
+    int j = i;
+    for (; j > 0 && less(x, v[j - 1]); --j) v[j] = v[j - 1];
+    v[j] = x;
+  }
+}
+
+// Roots of a + b s + c s^2 = 0 (0, 1 or 2 of them) appended to out.
+void Roots(double a, double b, double c, double* out, int& n) {
+  if (std::abs(c) < 1e-12) {
+    if (std::abs(b) > 1e-15) out[n++] = -a / b;
+    return;
+  }
+  const double disc = b * b - 4.0 * a * c;
+  if (disc < 0.0) return;
+  const double q = -0.5 * (b + std::copysign(std::sqrt(disc), b));
+  if (q != 0.0) {
+    out[n++] = q / c;
+    out[n++] = a / q;
+  } else {
+    out[n++] = 0.0;
+  }
+}
+
+}  // namespace
+
+OccupancyMap::Intervals OccupancyMap::Band(double a, double b, double c, double lo, double hi, double H) {
+  // Split [0, H] at the times the quadratic crosses lo or hi; keep the pieces inside the band.
+  double cut[6];
+  int n = 0;
+  Roots(a - lo, b, c, cut, n);
+  Roots(a - hi, b, c, cut, n);
+  double pts[8];
+  int m = 0;
+  pts[m++] = 0.0;
+  for (int i = 0; i < n; ++i) {
+    if (cut[i] > 0.0 && cut[i] < H) pts[m++] = cut[i];
+  }
+  pts[m++] = H;
+  SmallSort(pts, m, [](double x, double y) { return x < y; });
+  Intervals out;
+  const auto f = [&](double s) { return a + b * s + c * s * s; };
+  for (int i = 0; i + 1 < m; ++i) {
+    const double mid = 0.5 * (pts[i] + pts[i + 1]);
+    const double v = f(mid);
+    const bool inside = v >= lo && v <= hi;
+    if (!inside && !(pts[i] == pts[i + 1] && f(pts[i]) >= lo && f(pts[i]) <= hi)) continue;
+    if (out.count > 0 && out.hi[out.count - 1] >= pts[i]) {
+      out.hi[out.count - 1] = pts[i + 1];
+    } else if (out.count < 3) {
+      out.lo[out.count] = pts[i];
+      out.hi[out.count] = pts[i + 1];
+      ++out.count;
+    }
+  }
+  // A band touched only at an instant (H = 0, or a tangent at an end).
+  if (out.count == 0) {
+    for (int i = 0; i < m; ++i) {
+      const double v = f(pts[i]);
+      if (v >= lo && v <= hi) {
+        out.lo[0] = out.hi[0] = pts[i];
+        out.count = 1;
+        break;
+      }
+    }
+  }
+  return out;
+}
+
+OccupancyMap::Range OccupancyMap::AxisRange(double a, double b, double c, double s0, double s1) {
+  const auto f = [&](double s) { return a + b * s + c * s * s; };
+  Range r{std::min(f(s0), f(s1)), std::max(f(s0), f(s1))};
+  if (std::abs(c) > 1e-12) {
+    const double sv = -b / (2.0 * c);
+    if (sv > s0 && sv < s1) {
+      r.lo = std::min(r.lo, f(sv));
+      r.hi = std::max(r.hi, f(sv));
+    }
+  }
+  return r;
+}
+
+namespace {
+}  // namespace
+
+Status MapOptions::Validate() const {
+  Status s = check::First({check::InRange("resolution_m", resolution_m, 0.005, 10.0),
+                           check::Positive("slide_threshold_m", slide_threshold_m), check::Positive("ray_range_m", ray_range_m),
+                           check::InRange("p_hit", p_hit, 0.5, 0.9999), check::InRange("p_miss", p_miss, 0.0001, 0.5),
+                           check::InRange("p_free", p_free, 0.0001, 0.5), check::InRange("p_occ", p_occ, 0.5, 0.9999),
+                           check::InRange("p_min", p_min, 0.0001, 0.5), check::InRange("p_max", p_max, 0.5, 0.9999),
+                           check::NonNegative("inflation_radius_m", inflation_radius_m),
+                           check::NonNegative("speed_inflation_s", speed_inflation_s), check::NonNegative("horizon_s", horizon_s),
+                           check::Finite("window_size_m", window_size_m)});
+  if (!s.ok()) return s;
+  if (!(window_size_m.array() >= 2.0 * resolution_m).all()) {
+    return Status::Invalid("window_size_m must be at least 2 cells per axis, got " + FormatFieldValue(window_size_m));
+  }
+  const Eigen::Vector3d n = (window_size_m / resolution_m).array().ceil();
+  if (n.prod() > 2e8) return Status::Invalid("window_size_m / resolution_m gives more than 2e8 cells: " + FormatFieldValue(n.prod()));
+  if (p_min > p_free || p_max < p_occ) return Status::Invalid("p_min must be <= p_free and p_max >= p_occ");
+  // 16-bit inflation counters hold the count of a ball of up to 20 cells radius (33,401 cells).
+  if (inflation_radius_m / resolution_m > 20) {
+    return Status::Invalid("inflation_radius_m must be at most 20 cells (" + FormatFieldValue(20 * resolution_m) + " m), got " +
+                           FormatFieldValue(inflation_radius_m));
+  }
+  return Status::Ok();
+}
+
+OccupancyMap::OccupancyMap(const MapOptions& options) : options_(options) {
+  options_.Validate().ThrowIfError("map");
+  n_ = (options_.window_size_m / options_.resolution_m).array().ceil().cast<int>();
+  // Even sizes keep the robot's cell at the center index N/2.
+  n_ += n_.unaryExpr([](int v) { return v % 2; });
+  SetWindowMin(-n_ / 2);
+  const std::size_t cells = static_cast<std::size_t>(n_.x()) * n_.y() * n_.z();
+  log_odds_.assign(cells, 0.0F);
+  occupied_.assign(cells, 0);
+  inflation_.assign(cells, 0);
+  dynamic_.assign(cells, 0);
+  touched_bits_.assign((cells + 63) / 64, 0);
+  hit_bits_.assign((cells + 63) / 64, 0);
+  end_bits_.assign((cells + 63) / 64, 0);
+  end_cut_bits_.assign((cells + 63) / 64, 0);
+  band_stamp_.assign(cells, 0);
+  inv_res_ = 1.0 / options_.resolution_m;
+  l_hit_ = Logit(options_.p_hit);
+  l_miss_ = Logit(options_.p_miss);
+  l_free_ = Logit(options_.p_free);
+  l_occ_ = Logit(options_.p_occ);
+  l_min_ = Logit(options_.p_min);
+  l_max_ = Logit(options_.p_max);
+  // Every cell whose center is within the radius of the occupied cell's center.
+  const double rc = options_.inflation_radius_m / options_.resolution_m + 1e-9;
+  const int r = static_cast<int>(std::floor(rc));
+  for (int x = -r; x <= r; ++x)
+    for (int y = -r; y <= r; ++y)
+      for (int z = -r; z <= r; ++z)
+        if (x * x + y * y + z * z <= rc * rc) kernel_.emplace_back(x, y, z);
+}
+
+void OccupancyMap::SetWindowMin(const Cell& c) {
+  window_min_ = c;
+  for (int a = 0; a < 3; ++a) window_min_local_[a] = Mod(c[a], n_[a]);
+}
+
+std::size_t OccupancyMap::MemoryBytes() const {
+  return log_odds_.capacity() * sizeof(float) + occupied_.capacity() + inflation_.capacity() * sizeof(std::uint16_t) +
+         dynamic_.capacity() + (touched_bits_.capacity() + hit_bits_.capacity() + end_bits_.capacity() + end_cut_bits_.capacity()) * sizeof(std::uint64_t) +
+         (band_stamp_.capacity() + misses_.capacity() + ends_.capacity()) * sizeof(std::uint32_t) + marked_.capacity() * sizeof(Run);
+}
+
+OccupancyMap::Cell OccupancyMap::CellOf(const Eigen::Vector3d& p_W) const {
+  // Non-finite or huge coordinates map to a cell far outside any window (never UB in the cast).
+  const auto axis = [this](double v) {
+    const double c = v * inv_res_;
+    return std::isfinite(c) && std::abs(c) < 1e9 ? FloorToInt(c) : std::numeric_limits<int>::min() / 2;
+  };
+  return {axis(p_W.x()), axis(p_W.y()), axis(p_W.z())};
+}
+
+Eigen::Vector3d OccupancyMap::CellCenter(const Cell& c) const { return (c.cast<double>().array() + 0.5) * options_.resolution_m; }
+
+bool OccupancyMap::InWindow(const Cell& c) const {
+  return (c.array() >= window_min_.array()).all() && (c.array() < (window_min_ + n_).array()).all();
+}
+
+std::size_t OccupancyMap::Local(const Cell& c) const {
+  // c is in the window: c - window_min in [0, N), so one conditional subtraction wraps it.
+  int l[3];
+  for (int a = 0; a < 3; ++a) {
+    l[a] = c[a] - window_min_[a] + window_min_local_[a];
+    if (l[a] >= n_[a]) l[a] -= n_[a];
+  }
+  return (static_cast<std::size_t>(l[0]) * n_.y() + l[1]) * n_.z() + l[2];
+}
+
+CellState OccupancyMap::StaticState(const Cell& c) const {
+  if (!InWindow(c)) return CellState::kUnknown;
+  const std::size_t li = Local(c);
+  if (occupied_[li]) return CellState::kOccupied;
+  return log_odds_[li] <= l_free_ ? CellState::kFree : CellState::kUnknown;
+}
+
+double OccupancyMap::StaticProbability(const Cell& c) const {
+  if (!InWindow(c)) return 0.5;
+  return 1.0 / (1.0 + std::exp(-static_cast<double>(log_odds_[Local(c)])));
+}
+
+bool OccupancyMap::StaticOccupied(const Cell& c, UnknownIs unknown) const {
+  const CellState s = StaticState(c);
+  return s == CellState::kOccupied || (s == CellState::kUnknown && unknown == UnknownIs::kOccupied);
+}
+
+int OccupancyMap::InflationCount(const Cell& c) const { return InWindow(c) ? inflation_[Local(c)] : 0; }
+
+bool OccupancyMap::StaticInflated(const Cell& c, UnknownIs unknown) const {
+  if (!InWindow(c)) return unknown == UnknownIs::kOccupied;
+  if (inflation_[Local(c)] > 0) return true;
+  return unknown == UnknownIs::kOccupied && StaticState(c) == CellState::kUnknown;
+}
+
+bool OccupancyMap::DynamicOccupied(const Cell& c) const { return InWindow(c) && dynamic_[Local(c)] != 0; }
+
+bool OccupancyMap::Blocked(const Cell& c, UnknownIs unknown) const {
+  if (!InWindow(c)) return unknown == UnknownIs::kOccupied;
+  const std::size_t li = Local(c);
+  if (inflation_[li] > 0 || dynamic_[li] != 0) return true;
+  return unknown == UnknownIs::kOccupied && !occupied_[li] && log_odds_[li] > l_free_;
+}
+
+bool OccupancyMap::Blocked(const Eigen::Vector3d& p_W, UnknownIs unknown) const {
+  return Blocked(CellOf(p_W), unknown);
+}
+
+Status OccupancyMap::SetRobotPosition(const Eigen::Vector3d& p_W) {
+  if (!p_W.allFinite()) return Status::Invalid("map: robot position is not finite");
+  if (p_W.norm() > 1e6) return Status::Invalid("map: robot position " + FormatFieldValue(p_W) + " is beyond 1e6 m");
+  const Cell robot = CellOf(p_W);
+  const Cell new_min = robot - n_ / 2;
+  if (!placed_) {
+    SetWindowMin(new_min);
+    placed_ = true;
+    return Status::Ok();
+  }
+  const Eigen::Vector3d center = CellCenter(window_min_ + n_ / 2);
+  if ((p_W - center).norm() > options_.slide_threshold_m && new_min != window_min_) Slide(new_min);
+  return Status::Ok();
+}
+
+void OccupancyMap::SetOccupied(const Cell& c, std::size_t li, bool occupied) {
+  occupied_[li] = occupied ? 1 : 0;
+  const int delta = occupied ? 1 : -1;
+  for (const Eigen::Vector3i& k : kernel_) {
+    const Cell nb = c + k;
+    if (InWindow(nb)) inflation_[Local(nb)] = static_cast<std::uint16_t>(inflation_[Local(nb)] + delta);
+  }
+}
+
+void OccupancyMap::Slide(const Cell& new_min) {
+  ++stats_.slides;
+  const Box old_w{window_min_, window_min_ + n_};
+  const Box new_w{new_min, new_min + n_};
+  const Box keep{old_w.lo.cwiseMax(new_w.lo), old_w.hi.cwiseMin(new_w.hi)};
+  if (keep.Empty()) {
+    std::fill(log_odds_.begin(), log_odds_.end(), 0.0F);
+    std::fill(occupied_.begin(), occupied_.end(), 0);
+    std::fill(inflation_.begin(), inflation_.end(), 0);
+    std::fill(dynamic_.begin(), dynamic_.end(), 0);
+    marked_.clear();
+    SetWindowMin(new_min);
+    return;
+  }
+  const std::vector<Box> leaving = Difference(old_w, new_w);
+  // A: occupied cells that leave stop inflating the cells that stay.
+  for (const Box& b : leaving) {
+    ForEach(b, [&](const Cell& c) {
+      if (!occupied_[Local(c)]) return;
+      for (const Eigen::Vector3i& k : kernel_) {
+        const Cell nb = c + k;
+        if (keep.Contains(nb)) --inflation_[Local(nb)];
+      }
+    });
+  }
+  // B: their slots become the entering cells: unknown, uninflated, not dynamic.
+  for (const Box& b : leaving) {
+    ForEach(b, [&](const Cell& c) {
+      const std::size_t li = Local(c);
+      log_odds_[li] = 0.0F;
+      occupied_[li] = 0;
+      inflation_[li] = 0;
+      dynamic_[li] = 0;
+    });
+  }
+  SetWindowMin(new_min);
+  // C: occupied cells that stay inflate the entering cells near them (each counted once).
+  const int r = kernel_.empty() ? 0 : kernel_.back().x();
+  ++batch_;
+  for (const Box& e : Difference(new_w, old_w)) {
+    const Box band{(e.lo.array() - r).matrix().cwiseMax(keep.lo), (e.hi.array() + r).matrix().cwiseMin(keep.hi)};
+    ForEach(band, [&](const Cell& c) {
+      const std::size_t li = Local(c);
+      if (!occupied_[li] || band_stamp_[li] == batch_) return;
+      band_stamp_[li] = batch_;
+      for (const Eigen::Vector3i& k : kernel_) {
+        const Cell nb = c + k;
+        if (new_w.Contains(nb) && !old_w.Contains(nb)) ++inflation_[Local(nb)];
+      }
+    });
+  }
+}
+
+Status OccupancyMap::InsertStaticPoints(const Eigen::Vector3d& origin_W, const std::vector<Eigen::Vector3f>& points_W) {
+  const SteadyTimer timer;
+  if (!placed_) return Status::Invalid("map: SetRobotPosition must come before the first update");
+  if (!origin_W.allFinite()) return Status::Invalid("map: sensor origin is not finite");
+  const Cell g0 = CellOf(origin_W);
+  if (!InWindow(g0)) return Status::Invalid("map: sensor origin " + FormatFieldValue(origin_W) + " is outside the window");
+  for (std::size_t i = 0; i < points_W.size(); ++i) {
+    if (!points_W[i].allFinite()) return Status::Invalid("map: point " + std::to_string(i) + " is not finite");
+  }
+  std::size_t n_listed = 0;  // misses_ is used as a raw buffer while rays are cast
+  stats_.rays = points_W.size();
+  std::size_t visited = 0;
+  const double inv_res = 1.0 / options_.resolution_m;
+  const double range = options_.ray_range_m;
+  // The walk runs in cell units relative to the window's first cell (computed in double), so
+  // its precision does not depend on how far the window is from the world origin.
+  const Eigen::Vector3d base_W = window_min_.cast<double>() * options_.resolution_m;
+  const float ox = static_cast<float>((origin_W.x() - base_W.x()) * inv_res);
+  const float oy = static_cast<float>((origin_W.y() - base_W.y()) * inv_res);
+  const float oz = static_cast<float>((origin_W.z() - base_W.z()) * inv_res);
+  const int nx = n_.x();
+  const int ny = n_.y();
+  const int nz = n_.z();
+  // Local index as a sum of per-axis tables over the unwrapped window coordinate u = g - wmin,
+  // so a step is an increment, a bound check and three L1-resident loads, with no modulo.
+  axis_table_.resize(static_cast<std::size_t>(nx + ny + nz));
+  std::uint32_t* tab[3] = {axis_table_.data(), axis_table_.data() + nx, axis_table_.data() + nx + ny};
+  const int size[3] = {nx, ny, nz};
+  const std::uint32_t stride[3] = {static_cast<std::uint32_t>(ny * nz), static_cast<std::uint32_t>(nz), 1u};
+  for (int a = 0; a < 3; ++a) {
+    for (int u = 0; u < size[a]; ++u) tab[a][u] = static_cast<std::uint32_t>(Mod(u + window_min_local_[a], size[a])) * stride[a];
+  }
+  const float o[3] = {ox, oy, oz};
+  const int u0[3] = {FloorToInt(ox), FloorToInt(oy), FloorToInt(oz)};  // the origin's cell, window-relative
+  if (u0[0] < 0 || u0[0] >= nx || u0[1] < 0 || u0[1] >= ny || u0[2] < 0 || u0[2] >= nz) {
+    return Status::Invalid("map: sensor origin " + FormatFieldValue(origin_W) + " is outside the window");
+  }
+  const float inf = std::numeric_limits<float>::infinity();
+  // Bit sets (300 kB each for 2.4 M cells) stay in the L2 cache, where a byte per cell would
+  // not: the walk's scattered accesses are what an update costs.
+  std::uint64_t* touched = touched_bits_.data();
+  std::uint64_t* hit_bits = hit_bits_.data();
+  for (const Eigen::Vector3f& pf : points_W) {
+    // The end point in window-relative cell units, cut to the range.
+    const Eigen::Vector3d ray = pf.cast<double>() - origin_W;
+    const double len = ray.norm();
+    const bool hit = len <= range;
+    const Eigen::Vector3d e_W = hit ? Eigen::Vector3d(pf.cast<double>()) : Eigen::Vector3d(origin_W + ray * (range / len));
+    const float ex[3] = {static_cast<float>((e_W.x() - base_W.x()) * inv_res), static_cast<float>((e_W.y() - base_W.y()) * inv_res),
+                         static_cast<float>((e_W.z() - base_W.z()) * inv_res)};
+    if (options_.dedupe_end_cells) {
+      // One ray per end cell and batch: the others would cross nearly the same cells to the
+      // same hit (ROG-Map filters its input the same way).
+      const unsigned ex_u = static_cast<unsigned>(FloorToInt(ex[0]));
+      const unsigned ey_u = static_cast<unsigned>(FloorToInt(ex[1]));
+      const unsigned ez_u = static_cast<unsigned>(FloorToInt(ex[2]));
+      if (ex_u < static_cast<unsigned>(nx) && ey_u < static_cast<unsigned>(ny) && ez_u < static_cast<unsigned>(nz)) {
+        const std::uint32_t le = tab[0][ex_u] + tab[1][ey_u] + tab[2][ez_u];
+        // Hit rays and cut rays are deduplicated apart, so that a cut ray never hides a hit.
+        std::uint64_t& w = (hit ? end_bits_ : end_cut_bits_)[le >> 6];
+        const std::uint64_t bit = std::uint64_t{1} << (le & 63);
+        if ((w & bit) != 0) continue;
+        w |= bit;
+        ends_.push_back(le);
+      }
+    }
+    int left[3];
+    int step[3];
+    float tm[3];
+    float td[3];
+    for (int a = 0; a < 3; ++a) {
+      const float d = ex[a] - o[a];
+      const int delta = FloorToInt(ex[a]) - u0[a];
+      step[a] = delta > 0 ? 1 : (delta < 0 ? -1 : 0);
+      left[a] = delta > 0 ? delta : -delta;
+      if (left[a] == 0) {
+        tm[a] = inf;
+        td[a] = 0.0F;
+      } else {
+        const float boundary = static_cast<float>(step[a] > 0 ? u0[a] + 1 : u0[a]);
+        tm[a] = (boundary - o[a]) / d;
+        td[a] = std::abs(1.0F / d);
+      }
+    }
+    // Scalars, so that the compiler keeps the walk in registers.
+    float tx = tm[0], ty = tm[1], tz = tm[2];
+    const float dtx = td[0], dty = td[1], dtz = td[2];
+    int lx = left[0], ly = left[1], lz = left[2];
+    const int sx = step[0], sy = step[1], sz = step[2];
+    unsigned ux = static_cast<unsigned>(u0[0]), uy = static_cast<unsigned>(u0[1]), uz = static_cast<unsigned>(u0[2]);
+    const unsigned nxu = static_cast<unsigned>(nx), nyu = static_cast<unsigned>(ny), nzu = static_cast<unsigned>(nz);
+    const int total = lx + ly + lz;
+    // misses_ only grows (a resize value-initializes, so it must not shrink between batches).
+    if (misses_.size() < n_listed + static_cast<std::size_t>(total) + 1) misses_.resize(2 * (n_listed + total + 1));
+    std::uint32_t* listed = misses_.data();
+    std::uint32_t li = tab[0][ux] + tab[1][uy] + tab[2][uz];
+    bool inside = true;
+    // Exactly |end - start|_1 steps, each along the axis of the nearest boundary among those
+    // that have not reached their end (exhausted axes have t = inf), so the walk ends on the
+    // end cell whatever the rounding.
+    for (int k = 0; k < total; ++k) {
+      {
+        std::uint64_t& w = touched[li >> 6];
+        const std::uint64_t bit = std::uint64_t{1} << (li & 63);
+        listed[n_listed] = li;
+        n_listed += (w & bit) == 0 ? 1 : 0;
+        w |= bit;
+      }
+      if (tx <= ty && tx <= tz) {
+        tx = --lx == 0 ? inf : tx + dtx;
+        ux += static_cast<unsigned>(sx);
+        if (ux >= nxu) {
+          inside = false;  // a ray that leaves the window is cut there
+          break;
+        }
+      } else if (ty <= tz) {
+        ty = --ly == 0 ? inf : ty + dty;
+        uy += static_cast<unsigned>(sy);
+        if (uy >= nyu) {
+          inside = false;
+          break;
+        }
+      } else {
+        tz = --lz == 0 ? inf : tz + dtz;
+        uz += static_cast<unsigned>(sz);
+        if (uz >= nzu) {
+          inside = false;
+          break;
+        }
+      }
+      li = tab[0][ux] + tab[1][uy] + tab[2][uz];
+    }
+    visited += static_cast<std::size_t>(total);
+    if (!inside) continue;
+    // The end cell: a hit (which wins over misses in this batch), or a miss for a cut ray.
+    std::uint64_t& w = touched[li >> 6];
+    const std::uint64_t bit = std::uint64_t{1} << (li & 63);
+    misses_[n_listed] = li;
+    n_listed += (w & bit) == 0 ? 1 : 0;
+    w |= bit;
+    if (hit) hit_bits[li >> 6] |= bit;
+  }
+  touched_count_ = n_listed;
+  for (std::uint32_t le : ends_) end_bits_[le >> 6] = end_cut_bits_[le >> 6] = 0;
+  ends_.clear();
+  stats_.cells_visited = visited;
+  // Apply: every touched cell once (misses_ lists them all), a hit winning over misses.
+  stats_.cells_changed = 0;
+  const Eigen::Vector3i wmin = window_min_;
+  const auto global_of = [&](std::uint32_t li) {
+    const int lz = static_cast<int>(li % static_cast<std::uint32_t>(nz));
+    const int ly = static_cast<int>((li / static_cast<std::uint32_t>(nz)) % static_cast<std::uint32_t>(ny));
+    const int lx = static_cast<int>(li / static_cast<std::uint32_t>(nz * ny));
+    const Eigen::Vector3i lc(lx, ly, lz);
+    Cell c;
+    for (int a = 0; a < 3; ++a) c[a] = wmin[a] + Mod(lc[a] - window_min_local_[a], n_[a]);
+    return c;
+  };
+  for (std::size_t k = 0; k < touched_count_; ++k) {
+    const std::uint32_t li = misses_[k];
+    const std::uint64_t bit = std::uint64_t{1} << (li & 63);
+    const float delta = (hit_bits[li >> 6] & bit) != 0 ? l_hit_ : l_miss_;
+    touched[li >> 6] &= ~bit;
+    hit_bits[li >> 6] &= ~bit;
+    const float lo = std::clamp(log_odds_[li] + delta, l_min_, l_max_);
+    log_odds_[li] = lo;
+    const bool occ = lo >= l_occ_;
+    if (occ != (occupied_[li] != 0)) {
+      SetOccupied(global_of(li), li, occ);
+      ++stats_.cells_changed;
+    }
+  }
+  stats_.static_update_ms = timer.ElapsedMs();
+  return Status::Ok();
+}
+
+void OccupancyMap::ClearDynamic() {
+  for (const Run& r : marked_) std::memset(dynamic_.data() + r.start, 0, r.length);
+  marked_.clear();
+}
+
+void OccupancyMap::MarkRun(std::size_t start, std::size_t length) {
+  std::memset(dynamic_.data() + start, 1, length);
+  marked_.push_back(Run{static_cast<std::uint32_t>(start), static_cast<std::uint32_t>(length)});
+  stats_.dynamic_cells += length;
+}
+
+void OccupancyMap::Mark(const Cell& c) {
+  if (InWindow(c)) MarkRun(Local(c), 1);
+}
+
+void OccupancyMap::MarkColumn(int x, int y, int z0, int z1) {
+  // Cells (x, y, z0..z1), all in the window: contiguous in memory but for one wrap in z, so
+  // one or two runs; marking and clearing cost follows the columns, not the cells.
+  const std::size_t li = Local(Cell(x, y, z0));
+  const std::size_t nz = static_cast<std::size_t>(n_.z());
+  const std::size_t lz = li % nz;
+  const std::size_t length = static_cast<std::size_t>(z1 - z0 + 1);
+  const std::size_t first = std::min(length, nz - lz);
+  MarkRun(li, first);
+  if (first < length) MarkRun(li - lz, length - first);
+}
+
+void OccupancyMap::MarkSweep(const TrackedObstacle& track, double t_now_s) {
+  const double H = options_.horizon_s;
+  const double res = options_.resolution_m;
+  const PolynomialTrajectory& pr = track.prediction;
+  // Re-expand the prediction about t_now: c(s) = c0 + c1 s + c2 s^2, s in [0, H].
+  const Eigen::Vector3d c0 = pr.Position(t_now_s);
+  const Eigen::Vector3d c1 = pr.Velocity(t_now_s);
+  const Eigen::Vector3d c2 = pr.coeffs[2];
+  const double speed = std::max(c1.norm(), (c1 + 2.0 * c2 * H).norm());  // |v| is convex in s: max at an end
+  const Eigen::Vector3d h = track.box.half_size.array() + options_.inflation_radius_m + options_.speed_inflation_s * speed;
+
+  // Extent of the center over [0, H] per axis: the ends and, if inside, the vertex.
+  Eigen::Vector3d lo_c;
+  Eigen::Vector3d hi_c;
+  for (int a = 0; a < 3; ++a) {
+    const Range r = AxisRange(c0[a], c1[a], c2[a], 0.0, H);
+    lo_c[a] = r.lo;
+    hi_c[a] = r.hi;
+  }
+  const Cell lo = CellOf(lo_c - h).cwiseMax(window_min_);
+  const Cell hi = CellOf(hi_c + h).cwiseMin(window_min_ + n_ - Eigen::Vector3i::Ones());
+  if ((lo.array() > hi.array()).any()) return;
+
+  // Per x column and per y row: the times at which the closed cell [i res, (i + 1) res] meets
+  // the closed box [c - h, c + h] along that axis (at most three intervals).
+  sweep_x_.resize(static_cast<std::size_t>(hi.x() - lo.x() + 1));
+  sweep_y_.resize(static_cast<std::size_t>(hi.y() - lo.y() + 1));
+  for (int x = lo.x(); x <= hi.x(); ++x) {
+    sweep_x_[x - lo.x()] = Band(c0.x(), c1.x(), c2.x(), x * res - h.x(), (x + 1) * res + h.x(), H);
+  }
+  for (int y = lo.y(); y <= hi.y(); ++y) {
+    sweep_y_[y - lo.y()] = Band(c0.y(), c1.y(), c2.y(), y * res - h.y(), (y + 1) * res + h.y(), H);
+  }
+  for (int x = lo.x(); x <= hi.x(); ++x) {
+    const Intervals& sx = sweep_x_[x - lo.x()];
+    if (sx.count == 0) continue;
+    for (int y = lo.y(); y <= hi.y(); ++y) {
+      const Intervals& sy = sweep_y_[y - lo.y()];
+      // z ranges of the center over the times the column is covered, merged.
+      Range z[9];
+      int nz = 0;
+      for (int i = 0; i < sx.count; ++i) {
+        for (int j = 0; j < sy.count; ++j) {
+          const double s0 = std::max(sx.lo[i], sy.lo[j]);
+          const double s1 = std::min(sx.hi[i], sy.hi[j]);
+          if (s0 <= s1) z[nz++] = AxisRange(c0.z(), c1.z(), c2.z(), s0, s1);
+        }
+      }
+      if (nz == 0) continue;
+      SmallSort(z, nz, [](const Range& a, const Range& b) { return a.lo < b.lo; });
+      Range cur = z[0];
+      const auto flush = [&](const Range& r) {
+        const int z0 = std::max(lo.z(), FloorToInt((r.lo - h.z()) / res));
+        const int z1 = std::min(hi.z(), FloorToInt((r.hi + h.z()) / res));
+        if (z0 <= z1) MarkColumn(x, y, z0, z1);
+      };
+      for (int k = 1; k < nz; ++k) {
+        if (z[k].lo - h.z() <= cur.hi + h.z() + res) {
+          cur.hi = std::max(cur.hi, z[k].hi);
+        } else {
+          flush(cur);
+          cur = z[k];
+        }
+      }
+      flush(cur);
+    }
+  }
+}
+
+Status OccupancyMap::UpdateDynamic(const std::vector<TrackedObstacle>& tracks, double t_now_s) {
+  const SteadyTimer timer;
+  if (!std::isfinite(t_now_s)) return Status::Invalid("map: time is not finite");
+  for (std::size_t i = 0; i < tracks.size(); ++i) {
+    const TrackedObstacle& t = tracks[i];
+    const PolynomialTrajectory& p = t.prediction;
+    if (!t.box.half_size.allFinite() || (t.box.half_size.array() < 0.0).any() || !std::isfinite(p.t0_s) ||
+        !p.coeffs[0].allFinite() || !p.coeffs[1].allFinite() || !p.coeffs[2].allFinite()) {
+      return Status::Invalid("map: track " + std::to_string(t.id) + " has a non-finite or negative box or prediction");
+    }
+  }
+  if (!placed_) return Status::Invalid("map: SetRobotPosition must come before the first update");
+  ClearDynamic();
+  stats_.dynamic_cells = 0;
+  for (const TrackedObstacle& t : tracks) MarkSweep(t, t_now_s);
+  stats_.dynamic_update_ms = timer.ElapsedMs();
+  return Status::Ok();
+}
+
+bool OccupancyMap::LineOfSight(const Eigen::Vector3d& a_W, const Eigen::Vector3d& b_W, UnknownIs unknown) const {
+  const double inv_res = 1.0 / options_.resolution_m;
+  const Eigen::Vector3d o = a_W * inv_res;
+  const Eigen::Vector3d e = b_W * inv_res;
+  const Eigen::Vector3d d = e - o;
+  Cell g = o.array().floor().cast<int>();
+  const Cell g1 = e.array().floor().cast<int>();
+  Eigen::Vector3i step;
+  Eigen::Vector3d t_max;
+  Eigen::Vector3d t_delta;
+  for (int k = 0; k < 3; ++k) {
+    step[k] = d[k] > 0 ? 1 : (d[k] < 0 ? -1 : 0);
+    t_max[k] = step[k] == 0 ? std::numeric_limits<double>::infinity()
+                            : ((step[k] > 0 ? g[k] + 1.0 : static_cast<double>(g[k])) - o[k]) / d[k];
+    t_delta[k] = step[k] == 0 ? std::numeric_limits<double>::infinity() : std::abs(1.0 / d[k]);
+  }
+  int remaining = (g1 - g).cwiseAbs().sum();
+  while (true) {
+    if (Blocked(g, unknown)) return false;
+    if (remaining-- <= 0) return true;
+    int a = -1;
+    double best = std::numeric_limits<double>::infinity();
+    for (int k = 0; k < 3; ++k) {
+      if (g[k] != g1[k] && t_max[k] < best) {
+        best = t_max[k];
+        a = k;
+      }
+    }
+    if (a < 0) return true;
+    g[a] += step[a];
+    t_max[a] += t_delta[a];
+  }
+}
+
+void OccupancyMap::StaticOccupiedPoints(const Eigen::Vector3d& lo_W, const Eigen::Vector3d& hi_W,
+                                        std::vector<Eigen::Vector3d>& out) const {
+  out.clear();
+  const Cell lo = CellOf(lo_W).cwiseMax(window_min_);
+  const Cell hi = CellOf(hi_W).cwiseMin(window_min_ + n_ - Eigen::Vector3i::Ones());
+  for (int x = lo.x(); x <= hi.x(); ++x)
+    for (int y = lo.y(); y <= hi.y(); ++y)
+      for (int z = lo.z(); z <= hi.z(); ++z) {
+        const Cell c(x, y, z);
+        if (occupied_[Local(c)]) out.push_back(CellCenter(c));
+      }
+}
+
+}  // namespace dynfly::map

@@ -1,0 +1,3 @@
+dynfly_add_library(track
+  SOURCES hungarian.cpp dbscan.cpp tracker.cpp
+  PUBLIC_DEPS dynfly::core)

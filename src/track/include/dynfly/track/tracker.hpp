@@ -1,0 +1,145 @@
+// Multi-object tracking and prediction of the dynamic points (spec 20 section 2).
+//
+// Per frame: the dynamic points (world frame) are thinned to one representative (the mean)
+// per voxel of voxel_m, so that a near object's thousands of returns cost no more than its
+// shape needs -> DBSCAN over the representatives -> one axis-aligned cuboid per
+// cluster (over all its points: center = mean; half size per axis = farthest distance from
+// the center along that axis) -> optimal assignment to the tracks' predicted cuboids with the
+// Hungarian method (cost = |center error| + size_weight * |size error|, gated) -> track life
+// (birth from an unmatched cluster, confirmed after confirm_detections detections, coasting,
+// removal after max_coast_s without detection) -> per-axis polynomial fit of the recent
+// centers (a window of at most fit_window_s, weighted towards recent samples):
+//   fit a quadratic per axis; if the vertical quadratic coefficient is within
+//   free_fall_tolerance_mps2 / 2 of -g/2, the track is in free fall and its vertical motion
+//   is refit with the coefficient fixed at exactly -g/2 (the horizontal axes linear);
+//   otherwise it moves at constant velocity and every axis is refit linearly.
+// Depth completion (when the caller gives the sensor origin): a sensor sees only the near side
+// of an object, so the mean of its points sits in front of its center (by r/2 for a sphere).
+// With view direction d from the origin to the cluster, the center is placed at the nearest
+// depth plus the cluster's lateral half width (capped by max_depth_completion_m) along d,
+// at the mean lateral position; half sizes are then measured from that center. For a sphere
+// this recovers the true center.
+// A measurement farther than maneuver_threshold_m from the prediction (a reversal, a bounce)
+// restarts the fit from the last few centers, so a turn is forgotten in a few frames.
+// Cost per frame: O(n log n) clustering for n points, O((T + D)^3) assignment for T tracks
+// and D detections, O(window) fitting per track.
+#pragma once
+
+#include <cstdint>
+#include <deque>
+#include <vector>
+
+#include "dynfly/core/obstacle.hpp"
+#include "dynfly/core/options.hpp"
+#include "dynfly/track/dbscan.hpp"
+#include "dynfly/track/hungarian.hpp"
+
+namespace dynfly::track {
+
+struct TrackerOptions {
+  double voxel_m = 0.15;                  // thinning voxel before clustering; our choice (measured: 0.1 costs 1.5x, same scores)
+  double cluster_eps_m = 0.35;            // DBSCAN radius; our choice: 2-3x a depth pixel's footprint at 5 m
+  int cluster_min_points = 3;             // DBSCAN core count in voxels (itself included); our choice
+  int min_cluster_points = 8;             // smaller clusters are not detections; our choice
+  double gate_m = 1.5;                    // assignment gate on the cost; 6 m/s objects move 0.6 m in 0.1 s
+  double size_weight = 0.5;               // weight of the size error in the cost; our choice
+  int confirm_detections = 3;             // spec 20: predicts only after 3 detections
+  double max_coast_s = 1.0;               // spec 20: removed after 1.0 s without detection
+  double fit_window_s = 2.0;              // spec 20: at most the last 2 s
+  double fit_time_constant_s = 0.5;       // recency weight exp(-age / this) in the fit; 0: equal; our choice
+  double free_fall_tolerance_mps2 = 3.0;  // |2 c2_z + g| below this: free fall; our choice
+  double min_free_fall_span_s = 0.2;      // the quadratic test needs this much history; our choice
+  double maneuver_threshold_m = 0.35;     // innovation that restarts the fit; our choice
+  int maneuver_keep = 0;                  // older centers kept when the fit restarts (0: only the new one)
+  double size_smoothing = 0.3;            // weight of a new size in the running size; our choice
+  bool complete_depth = true;             // depth completion when the sensor origin is given
+  double max_depth_completion_m = 0.5;    // cap of the assumed hidden depth; our choice (a person, a ball)
+
+  template <class Self, class V>
+  static void VisitFields(Self& s, V& v) {
+    v("voxel_m", s.voxel_m, "m", "points are thinned to one per voxel of this size before clustering");
+    v("cluster_eps_m", s.cluster_eps_m, "m", "DBSCAN neighbourhood radius");
+    v("cluster_min_points", s.cluster_min_points, "-", "DBSCAN core count in voxels, the voxel itself included");
+    v("min_cluster_points", s.min_cluster_points, "-", "clusters with fewer points are dropped");
+    v("gate_m", s.gate_m, "m", "association gate on the cost");
+    v("size_weight", s.size_weight, "-", "weight of the size error in the association cost");
+    v("confirm_detections", s.confirm_detections, "-", "detections before a track is confirmed and predicts");
+    v("max_coast_s", s.max_coast_s, "s", "a track without detection for longer is removed");
+    v("fit_window_s", s.fit_window_s, "s", "history used by the polynomial fit");
+    v("fit_time_constant_s", s.fit_time_constant_s, "s", "recency weight exp(-age / this) of the fit; 0 weighs all equally");
+    v("free_fall_tolerance_mps2", s.free_fall_tolerance_mps2, "m/s^2", "free fall when |2 c2_z + g| is below this");
+    v("min_free_fall_span_s", s.min_free_fall_span_s, "s", "history span needed for the free-fall test");
+    v("maneuver_threshold_m", s.maneuver_threshold_m, "m", "innovation that restarts the fit");
+    v("maneuver_keep", s.maneuver_keep, "-", "older centers kept when the fit restarts");
+    v("size_smoothing", s.size_smoothing, "-", "weight of a new measurement in the running size");
+    v("complete_depth", s.complete_depth, "-", "place centers behind the visible surface when the sensor origin is known");
+    v("max_depth_completion_m", s.max_depth_completion_m, "m", "cap of the hidden depth assumed by depth completion");
+  }
+  Status Validate() const;
+};
+
+// One cluster of the current frame.
+struct Detection {
+  Cuboid box;
+  int points = 0;
+};
+
+struct TrackerStats {
+  std::size_t points = 0;
+  std::size_t clusters = 0;
+  std::size_t detections = 0;
+  std::size_t matched = 0;
+  std::size_t born = 0;
+  std::size_t removed = 0;
+};
+
+class Tracker {
+ public:
+  explicit Tracker(const TrackerOptions& options = {});
+
+  // One frame of dynamic points in W at time t_s. Bad input (time going backwards, a
+  // non-finite point or origin, a point beyond 1e9 voxels of the origin) is refused with a Status naming
+  // it, and the state is left as it was. Tracks unseen for more than max_coast_s are removed
+  // first, then the frame is associated.
+  // sensor_origin_W, if given, enables depth completion.
+  Status Update(double t_s, const std::vector<Eigen::Vector3f>& dynamic_points_W,
+                const Eigen::Vector3d* sensor_origin_W = nullptr);
+
+  // Every live track, confirmed or not.
+  const std::vector<TrackedObstacle>& tracks() const { return tracks_; }
+  // Confirmed tracks only: what the map and the MPC use.
+  std::vector<TrackedObstacle> ConfirmedTracks() const;
+  bool IsConfirmed(const TrackedObstacle& t) const { return t.detections >= options_.confirm_detections; }
+  const std::vector<Detection>& detections() const { return detections_; }
+  const TrackerStats& stats() const { return stats_; }
+  const TrackerOptions& options() const { return options_; }
+
+  // Fits a prediction to (time, center) samples as the tracker does; exposed for tests.
+  // `support`, if given, holds each sample's point count: samples are also weighted by
+  // sqrt(count / max count), so a partly seen object (entering the view) counts less.
+  static void Fit(const std::deque<std::pair<double, Eigen::Vector3d>>& history, const TrackerOptions& options,
+                  PolynomialTrajectory& prediction, MotionClass& motion, const std::deque<int>* support = nullptr);
+
+ private:
+  void Cluster(const std::vector<Eigen::Vector3f>& points, const Eigen::Vector3d* sensor_origin_W);
+  template <class Pred>
+  void RemoveTracks(Pred&& remove);
+
+  TrackerOptions options_;
+  std::vector<TrackedObstacle> tracks_;
+  std::vector<std::deque<std::pair<double, Eigen::Vector3d>>> histories_;  // parallel to tracks_
+  std::vector<std::deque<int>> supports_;                                  // point counts, parallel to histories_
+  std::vector<Detection> detections_;
+  std::uint32_t next_id_ = 1;
+  double last_t_s_ = -1e300;
+  Dbscan dbscan_;
+  HungarianSolver hungarian_;
+  std::vector<int> labels_;                 // cluster of each voxel representative
+  std::vector<int> voxel_of_;               // voxel index of each point
+  std::vector<Eigen::Vector3f> voxel_mean_;  // voxel representatives
+  std::vector<std::pair<CellIndex, int>> keyed_;
+  Eigen::MatrixXd cost_;
+  TrackerStats stats_;
+};
+
+}  // namespace dynfly::track
