@@ -98,6 +98,26 @@ void Roots(double a, double b, double c, double* out, int& n) {
 }  // namespace
 
 OccupancyMap::Intervals OccupancyMap::Band(double a, double b, double c, double lo, double hi, double H) {
+  if (c == 0.0) {
+    // Linear: one interval, directly.
+    Intervals out;
+    double s0 = 0.0;
+    double s1 = H;
+    if (b == 0.0) {
+      if (a < lo || a > hi) return out;
+    } else {
+      s0 = (lo - a) / b;
+      s1 = (hi - a) / b;
+      if (s0 > s1) std::swap(s0, s1);
+      s0 = std::max(s0, 0.0);
+      s1 = std::min(s1, H);
+      if (s0 > s1) return out;
+    }
+    out.lo[0] = s0;
+    out.hi[0] = s1;
+    out.count = 1;
+    return out;
+  }
   // Split [0, H] at the times the quadratic crosses lo or hi; keep the pieces inside the band.
   double cut[6];
   int n = 0;
@@ -215,6 +235,16 @@ OccupancyMap::OccupancyMap(const MapOptions& options) : options_(options) {
 void OccupancyMap::SetWindowMin(const Cell& c) {
   window_min_ = c;
   for (int a = 0; a < 3; ++a) window_min_local_[a] = Mod(c[a], n_[a]);
+  base_W_ = c.cast<double>() * options_.resolution_m;
+  // Local index as a sum of per-axis offsets of the window-relative coordinate u = g - wmin,
+  // so that the hot paths (ray walk, point query) need no modulo.
+  axis_table_.resize(static_cast<std::size_t>(n_.x() + n_.y() + n_.z()));
+  const std::uint32_t stride[3] = {static_cast<std::uint32_t>(n_.y() * n_.z()), static_cast<std::uint32_t>(n_.z()), 1u};
+  std::uint32_t* tab = axis_table_.data();
+  for (int a = 0; a < 3; ++a) {
+    for (int u = 0; u < n_[a]; ++u) tab[u] = static_cast<std::uint32_t>(Mod(u + window_min_local_[a], n_[a])) * stride[a];
+    tab += n_[a];
+  }
 }
 
 std::size_t OccupancyMap::MemoryBytes() const {
@@ -283,7 +313,17 @@ bool OccupancyMap::Blocked(const Cell& c, UnknownIs unknown) const {
 }
 
 bool OccupancyMap::Blocked(const Eigen::Vector3d& p_W, UnknownIs unknown) const {
-  return Blocked(CellOf(p_W), unknown);
+  // Window-relative cell coordinates; a NaN fails every comparison and counts as outside.
+  const double ux = (p_W.x() - base_W_.x()) * inv_res_;
+  const double uy = (p_W.y() - base_W_.y()) * inv_res_;
+  const double uz = (p_W.z() - base_W_.z()) * inv_res_;
+  if (!(ux >= 0.0 && ux < n_.x() && uy >= 0.0 && uy < n_.y() && uz >= 0.0 && uz < n_.z())) {
+    return unknown == UnknownIs::kOccupied;
+  }
+  const std::uint32_t* tab = axis_table_.data();
+  const std::size_t li = tab[static_cast<int>(ux)] + tab[n_.x() + static_cast<int>(uy)] + tab[n_.x() + n_.y() + static_cast<int>(uz)];
+  if (inflation_[li] > 0 || dynamic_[li] != 0) return true;
+  return unknown == UnknownIs::kOccupied && !occupied_[li] && log_odds_[li] > l_free_;
 }
 
 Status OccupancyMap::SetRobotPosition(const Eigen::Vector3d& p_W) {
@@ -303,10 +343,19 @@ Status OccupancyMap::SetRobotPosition(const Eigen::Vector3d& p_W) {
 
 void OccupancyMap::SetOccupied(const Cell& c, std::size_t li, bool occupied) {
   occupied_[li] = occupied ? 1 : 0;
-  const int delta = occupied ? 1 : -1;
+  const std::uint16_t delta = occupied ? 1 : static_cast<std::uint16_t>(0xFFFF);  // +1 or -1 modulo 2^16
+  const Eigen::Vector3i u = c - window_min_;
+  const std::uint32_t* tab = axis_table_.data();
+  const unsigned nx = static_cast<unsigned>(n_.x());
+  const unsigned ny = static_cast<unsigned>(n_.y());
+  const unsigned nz = static_cast<unsigned>(n_.z());
   for (const Eigen::Vector3i& k : kernel_) {
-    const Cell nb = c + k;
-    if (InWindow(nb)) inflation_[Local(nb)] = static_cast<std::uint16_t>(inflation_[Local(nb)] + delta);
+    const unsigned ux = static_cast<unsigned>(u.x() + k.x());
+    const unsigned uy = static_cast<unsigned>(u.y() + k.y());
+    const unsigned uz = static_cast<unsigned>(u.z() + k.z());
+    if (ux >= nx || uy >= ny || uz >= nz) continue;  // outside the window
+    std::uint16_t& count = inflation_[tab[ux] + tab[nx + uy] + tab[nx + ny + uz]];
+    count = static_cast<std::uint16_t>(count + delta);
   }
 }
 
@@ -379,22 +428,15 @@ Status OccupancyMap::InsertStaticPoints(const Eigen::Vector3d& origin_W, const s
   const double range = options_.ray_range_m;
   // The walk runs in cell units relative to the window's first cell (computed in double), so
   // its precision does not depend on how far the window is from the world origin.
-  const Eigen::Vector3d base_W = window_min_.cast<double>() * options_.resolution_m;
+  const Eigen::Vector3d& base_W = base_W_;
   const float ox = static_cast<float>((origin_W.x() - base_W.x()) * inv_res);
   const float oy = static_cast<float>((origin_W.y() - base_W.y()) * inv_res);
   const float oz = static_cast<float>((origin_W.z() - base_W.z()) * inv_res);
   const int nx = n_.x();
   const int ny = n_.y();
   const int nz = n_.z();
-  // Local index as a sum of per-axis tables over the unwrapped window coordinate u = g - wmin,
-  // so a step is an increment, a bound check and three L1-resident loads, with no modulo.
-  axis_table_.resize(static_cast<std::size_t>(nx + ny + nz));
-  std::uint32_t* tab[3] = {axis_table_.data(), axis_table_.data() + nx, axis_table_.data() + nx + ny};
-  const int size[3] = {nx, ny, nz};
-  const std::uint32_t stride[3] = {static_cast<std::uint32_t>(ny * nz), static_cast<std::uint32_t>(nz), 1u};
-  for (int a = 0; a < 3; ++a) {
-    for (int u = 0; u < size[a]; ++u) tab[a][u] = static_cast<std::uint32_t>(Mod(u + window_min_local_[a], size[a])) * stride[a];
-  }
+  // A step is an increment, a bound check and three L1-resident table loads (SetWindowMin).
+  const std::uint32_t* tab[3] = {axis_table_.data(), axis_table_.data() + nx, axis_table_.data() + nx + ny};
   const float o[3] = {ox, oy, oz};
   const int u0[3] = {FloorToInt(ox), FloorToInt(oy), FloorToInt(oz)};  // the origin's cell, window-relative
   if (u0[0] < 0 || u0[0] >= nx || u0[1] < 0 || u0[1] >= ny || u0[2] < 0 || u0[2] >= nz) {
@@ -557,9 +599,10 @@ void OccupancyMap::Mark(const Cell& c) {
 void OccupancyMap::MarkColumn(int x, int y, int z0, int z1) {
   // Cells (x, y, z0..z1), all in the window: contiguous in memory but for one wrap in z, so
   // one or two runs; marking and clearing cost follows the columns, not the cells.
-  const std::size_t li = Local(Cell(x, y, z0));
+  const std::uint32_t* tab = axis_table_.data();
+  const std::size_t lz = tab[n_.x() + n_.y() + (z0 - window_min_.z())];
+  const std::size_t li = tab[x - window_min_.x()] + tab[n_.x() + (y - window_min_.y())] + lz;
   const std::size_t nz = static_cast<std::size_t>(n_.z());
-  const std::size_t lz = li % nz;
   const std::size_t length = static_cast<std::size_t>(z1 - z0 + 1);
   const std::size_t first = std::min(length, nz - lz);
   MarkRun(li, first);
@@ -602,7 +645,17 @@ void OccupancyMap::MarkSweep(const TrackedObstacle& track, double t_now_s) {
   for (int x = lo.x(); x <= hi.x(); ++x) {
     const Intervals& sx = sweep_x_[x - lo.x()];
     if (sx.count == 0) continue;
-    for (int y = lo.y(); y <= hi.y(); ++y) {
+    // Only the rows the box reaches while it covers this column range.
+    double y_min = std::numeric_limits<double>::infinity();
+    double y_max = -y_min;
+    for (int i = 0; i < sx.count; ++i) {
+      const Range r = AxisRange(c0.y(), c1.y(), c2.y(), sx.lo[i], sx.hi[i]);
+      y_min = std::min(y_min, r.lo);
+      y_max = std::max(y_max, r.hi);
+    }
+    const int y_first = std::max(lo.y(), FloorToInt((y_min - h.y()) / res) - 1);
+    const int y_last = std::min(hi.y(), FloorToInt((y_max + h.y()) / res) + 1);
+    for (int y = y_first; y <= y_last; ++y) {
       const Intervals& sy = sweep_y_[y - lo.y()];
       // z ranges of the center over the times the column is covered, merged.
       Range z[9];

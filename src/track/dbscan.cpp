@@ -13,6 +13,23 @@ std::uint64_t DbscanCellKey(int x, int y, int z) {
   return (f(x) << 42) | (f(y) << 21) | f(z);
 }
 
+bool CellPacker::Fit(const std::vector<CellIndex>& cells) {
+  if (cells.empty()) return true;
+  CellIndex lo = cells.front();
+  CellIndex hi = cells.front();
+  for (const CellIndex& c : cells) {
+    lo = {std::min(lo.x, c.x), std::min(lo.y, c.y), std::min(lo.z, c.z)};
+    hi = {std::max(hi.x, c.x), std::max(hi.y, c.y), std::max(hi.z, c.z)};
+  }
+  constexpr std::int64_t kSpan = (1 << 21) - 8;
+  if (static_cast<std::int64_t>(hi.x) - lo.x > kSpan || static_cast<std::int64_t>(hi.y) - lo.y > kSpan ||
+      static_cast<std::int64_t>(hi.z) - lo.z > kSpan) {
+    return false;
+  }
+  origin = {lo.x - 2, lo.y - 2, lo.z - 2};
+  return true;
+}
+
 CellIndex CellOfPoint(const Eigen::Vector3f& p, double inv_cell) {
   return {static_cast<int>(std::floor(p.x() * inv_cell)), static_cast<int>(std::floor(p.y() * inv_cell)),
           static_cast<int>(std::floor(p.z() * inv_cell))};
@@ -34,18 +51,22 @@ int Dbscan::Run(const std::vector<Eigen::Vector3f>& points, double eps_m, int mi
   const double side = eps_m / std::sqrt(3.0);
   const double inv = 1.0 / side;
   const double eps2 = eps_m * eps_m;
-  keyed_.resize(n);
+  point_cell_.resize(n);
   for (int i = 0; i < n; ++i) {
     const Eigen::Vector3f& p = points[i];
     if (!p.allFinite()) throw Error("dbscan: point " + std::to_string(i) + " is not finite");
     if (p.cwiseAbs().cast<double>().maxCoeff() * inv > 1e9) throw Error("dbscan: point " + std::to_string(i) + " is beyond 1e9 cells");
-    keyed_[i] = {CellOfPoint(p, inv), i};
+    point_cell_[i] = CellOfPoint(p, inv);
   }
+  CellPacker packer;
+  if (!packer.Fit(point_cell_)) throw Error("dbscan: the points span more than 2^21 cells of eps/sqrt(3) on an axis");
+  keyed_.resize(n);
+  for (int i = 0; i < n; ++i) keyed_[i] = {packer.Key(point_cell_[i].x, point_cell_[i].y, point_cell_[i].z), i};
   std::sort(keyed_.begin(), keyed_.end());
   cells_.clear();
   cell_of_.resize(n);
   for (int k = 0; k < n; ++k) {
-    if (k == 0 || keyed_[k].first != keyed_[k - 1].first) cells_.push_back({keyed_[k].first, k, k});
+    if (k == 0 || keyed_[k].first != keyed_[k - 1].first) cells_.push_back({keyed_[k].first, point_cell_[keyed_[k].second], k, k});
     cells_.back().end = k + 1;
     cell_of_[keyed_[k].second] = static_cast<int>(cells_.size() - 1);
   }
@@ -62,9 +83,9 @@ int Dbscan::Run(const std::vector<Eigen::Vector3f>& points, double eps_m, int mi
     const CellIndex& cc = cells_[c].cell;
     for (int dx = -2, slot = 0; dx <= 2; ++dx) {
       for (int dy = -2; dy <= 2; ++dy, ++slot) {
-        const CellIndex lo{cc.x + dx, cc.y + dy, cc.z - 2};
+        const std::uint64_t lo = packer.Key(cc.x + dx, cc.y + dy, cc.z - 2);
         int& it = cursor[slot];
-        while (it < m && cells_[it].cell < lo) ++it;
+        while (it < m && cells_[it].key < lo) ++it;
         for (int k = it; k < m && cells_[k].cell.x == cc.x + dx && cells_[k].cell.y == cc.y + dy && cells_[k].cell.z <= cc.z + 2;
              ++k) {
           const int dz = cells_[k].cell.z - cc.z;

@@ -83,14 +83,27 @@ void Tracker::Cluster(const std::vector<Eigen::Vector3f>& points, const Eigen::V
   detections_.clear();
   // Thin to one representative per voxel: sort the points by voxel key.
   const double inv = 1.0 / options_.voxel_m;
+  voxel_cell_.resize(points.size());
+  for (std::size_t i = 0; i < points.size(); ++i) voxel_cell_[i] = CellOfPoint(points[i], inv);
+  CellPacker packer;
+  const bool packed = packer.Fit(voxel_cell_);  // false only for a frame wider than 2^21 voxels
   keyed_.resize(points.size());
-  for (std::size_t i = 0; i < points.size(); ++i) keyed_[i] = {CellOfPoint(points[i], inv), static_cast<int>(i)};
-  std::sort(keyed_.begin(), keyed_.end());
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    const CellIndex& c = voxel_cell_[i];
+    keyed_[i] = {packed ? packer.Key(c.x, c.y, c.z) : 0, static_cast<int>(i)};
+  }
+  if (packed) {
+    std::sort(keyed_.begin(), keyed_.end());
+  } else {
+    std::sort(keyed_.begin(), keyed_.end(), [&](const auto& a, const auto& b) {
+      return voxel_cell_[a.second] < voxel_cell_[b.second] || (voxel_cell_[a.second] == voxel_cell_[b.second] && a.second < b.second);
+    });
+  }
   voxel_of_.resize(points.size());
   voxel_mean_.clear();
   std::vector<int> voxel_count;
   for (std::size_t k = 0; k < keyed_.size(); ++k) {
-    if (k == 0 || keyed_[k].first != keyed_[k - 1].first) {
+    if (k == 0 || (packed ? keyed_[k].first != keyed_[k - 1].first : voxel_cell_[keyed_[k].second] != voxel_cell_[keyed_[k - 1].second])) {
       voxel_mean_.push_back(Eigen::Vector3f::Zero());
       voxel_count.push_back(0);
     }
@@ -171,7 +184,11 @@ Status Tracker::Update(double t_s, const std::vector<Eigen::Vector3f>& dynamic_p
   last_t_s_ = t_s;
   stats_ = TrackerStats{};
   stats_.points = dynamic_points_W.size();
-  Cluster(dynamic_points_W, sensor_origin_W);
+  try {
+    Cluster(dynamic_points_W, sensor_origin_W);
+  } catch (const Error& e) {
+    return Status::Invalid(std::string("tracker: ") + e.what());  // a frame too wide to cluster
+  }
   stats_.detections = detections_.size();
 
   // Tracks unseen for too long expire before matching, so a gap without frames cannot bring

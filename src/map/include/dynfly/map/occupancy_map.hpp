@@ -172,7 +172,8 @@ class OccupancyMap {
   Eigen::Vector3i window_min_local_;       // local index of window_min_, per axis
   std::vector<std::uint32_t> misses_;  // every cell touched by the current batch: the first touched_count_
   std::size_t touched_count_ = 0;
-  std::vector<std::uint32_t> axis_table_;
+  std::vector<std::uint32_t> axis_table_;  // per-axis local offsets of the window-relative coordinate
+  Eigen::Vector3d base_W_ = Eigen::Vector3d::Zero();  // corner of the window's first cell
   std::vector<std::uint64_t> end_bits_, end_cut_bits_;  // end cells already cast in the batch (hit / cut rays)
   std::vector<std::uint32_t> ends_;  // per-axis local offsets of the unwrapped window coordinate
   std::vector<Eigen::Vector3i> kernel_;

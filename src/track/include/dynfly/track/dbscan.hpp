@@ -37,12 +37,14 @@ class Dbscan {
 
  private:
   struct CellRange {
+    std::uint64_t key;
     CellIndex cell;
     int begin, end;  // into keyed_
   };
   int Root(int c);
 
-  std::vector<std::pair<CellIndex, int>> keyed_;  // (cell, point) sorted
+  std::vector<std::pair<std::uint64_t, int>> keyed_;  // (packed cell key, point) sorted
+  std::vector<CellIndex> point_cell_;
   std::vector<CellRange> cells_;
   std::vector<int> cell_of_;       // cell of each point
   std::vector<int> neighbour_begin_, neighbours_;  // neighbour cells of each cell (CSR)
@@ -52,7 +54,18 @@ class Dbscan {
 };
 
 // Key of a grid cell packed in 64 bits: 21 bits per axis (cells -2^20..2^20-1 per axis).
-// Not used for clustering (CellIndex is); kept for hashing small, bounded grids.
 std::uint64_t DbscanCellKey(int x, int y, int z);
+
+// Packs cells relative to a corner into 64-bit keys that sort like (x, y, z), for sorting
+// (integer keys sort several times faster than tuples). A frame spanning more than 2^21 - 8
+// cells on an axis cannot be packed: Pack() returns false.
+struct CellPacker {
+  CellIndex origin;  // a corner two cells below the smallest cell, so neighbours at -2 pack
+  bool Fit(const std::vector<CellIndex>& cells);
+  std::uint64_t Key(int x, int y, int z) const {
+    return (static_cast<std::uint64_t>(x - origin.x) << 42) | (static_cast<std::uint64_t>(y - origin.y) << 21) |
+           static_cast<std::uint64_t>(z - origin.z);
+  }
+};
 
 }  // namespace dynfly::track

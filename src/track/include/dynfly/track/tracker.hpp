@@ -137,7 +137,8 @@ class Tracker {
   std::vector<int> labels_;                 // cluster of each voxel representative
   std::vector<int> voxel_of_;               // voxel index of each point
   std::vector<Eigen::Vector3f> voxel_mean_;  // voxel representatives
-  std::vector<std::pair<CellIndex, int>> keyed_;
+  std::vector<std::pair<std::uint64_t, int>> keyed_;
+  std::vector<CellIndex> voxel_cell_;
   Eigen::MatrixXd cost_;
   TrackerStats stats_;
 };
