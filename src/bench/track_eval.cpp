@@ -39,6 +39,7 @@ ErrorStats Summarize(std::vector<double> e) {
 
 double Quantile(std::vector<double> values, double q) {
   if (values.empty()) return 0.0;
+  q = std::isfinite(q) ? std::clamp(q, 0.0, 1.0) : 0.5;
   std::sort(values.begin(), values.end());
   const double pos = q * static_cast<double>(values.size() - 1);
   const std::size_t lo = static_cast<std::size_t>(std::floor(pos));
@@ -168,7 +169,8 @@ TrackEvalResult EvaluateTracking(const std::string& sequence_dir, const TrackEva
                           : constant ? "recovering"
                           : (falling && g > f) ? "free_fall"
                                                : "maneuver";
-        // Interpolate the true position to exactly t + h between frames g and g + 1.
+        // The true position at exactly t + h: extrapolated from frame g (the last at or before
+        // t + h) with its velocity; frames are 1/30 or 1/10 s apart.
         Eigen::Vector3d p_true = future->p_W + future->v_W * (t_target - future->t_s);
         errors[cls][HorizonKey(h)].push_back((tr.prediction.Position(t_target) - p_true).norm());
       }

@@ -1,6 +1,7 @@
 #include "dynfly/io/sequence.hpp"
 
 #include <cerrno>
+#include <charconv>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -60,6 +61,17 @@ double ParseDouble(const std::string& s, const fs::path& path, std::size_t line,
   }
 }
 
+// A whole non-negative decimal integer that fits T.
+template <class T>
+T ParseUnsigned(const std::string& s, const fs::path& path, std::size_t line, const char* what) {
+  T v{};
+  const auto [end, ec] = std::from_chars(s.data(), s.data() + s.size(), v, 10);
+  if (s.empty() || ec != std::errc() || end != s.data() + s.size()) {
+    FailLine(path, line, std::string(what) + " is not a non-negative integer: '" + s + "'");
+  }
+  return v;
+}
+
 }  // namespace
 
 std::string FrameFileName(std::uint64_t index, const char* extension) {
@@ -103,8 +115,12 @@ SequenceReader::SequenceReader(const std::string& dir) : dir_(dir) {
     for (int k = 0; k < 12; ++k) {
       if (!(ls >> m(k / 4, k % 4)) || !std::isfinite(m(k / 4, k % 4))) FailLine(poses_path, n, "expected 12 finite numbers");
     }
+    std::string rest;
+    if (ls >> rest) FailLine(poses_path, n, "more than 12 numbers");
     const Eigen::Matrix3d R = m.leftCols<3>();
-    if ((R * R.transpose() - Eigen::Matrix3d::Identity()).norm() > 1e-4) FailLine(poses_path, n, "rotation is not orthonormal");
+    if ((R * R.transpose() - Eigen::Matrix3d::Identity()).norm() > 1e-4 || R.determinant() <= 0.0) {
+      FailLine(poses_path, n, "rotation is not orthonormal with determinant +1");
+    }
     poses_.emplace_back(Eigen::Quaterniond(R), m.col(3));
   }
   const fs::path times_path = root / "times.txt";
@@ -130,11 +146,12 @@ SequenceReader::SequenceReader(const std::string& dir) : dir_(dir) {
       const auto cells = SplitCsv(line);
       if (cells.size() != 15) FailLine(objects_path, n, "expected 15 columns, got " + std::to_string(cells.size()));
       ObjectRecord r;
-      r.frame = static_cast<std::uint64_t>(ParseDouble(cells[0], objects_path, n, "frame"));
+      r.frame = ParseUnsigned<std::uint64_t>(cells[0], objects_path, n, "frame");
       r.t_s = ParseDouble(cells[1], objects_path, n, "t_s");
-      r.id = static_cast<std::uint32_t>(ParseDouble(cells[2], objects_path, n, "id"));
+      r.id = ParseUnsigned<std::uint32_t>(cells[2], objects_path, n, "id");
       r.name = cells[3];
       r.shape = cells[4];
+      if (cells[5] != "0" && cells[5] != "1") FailLine(objects_path, n, "exists must be 0 or 1, got '" + cells[5] + "'");
       r.exists = cells[5] == "1";
       for (int k = 0; k < 3; ++k) {
         r.p_W[k] = ParseDouble(cells[6 + k], objects_path, n, "position");

@@ -179,8 +179,9 @@ namespace {
 Status MapOptions::Validate() const {
   Status s = check::First({check::InRange("resolution_m", resolution_m, 0.005, 10.0),
                            check::Positive("slide_threshold_m", slide_threshold_m), check::Positive("ray_range_m", ray_range_m),
-                           check::InRange("p_hit", p_hit, 0.5, 0.9999), check::InRange("p_miss", p_miss, 0.0001, 0.5),
-                           check::InRange("p_free", p_free, 0.0001, 0.5), check::InRange("p_occ", p_occ, 0.5, 0.9999),
+                           check::InRange("p_hit", p_hit, 0.5001, 0.9999), check::InRange("p_miss", p_miss, 0.0001, 0.4999),
+                           check::InRange("p_free", p_free, 0.0001, 0.4999), check::InRange("p_occ", p_occ, 0.5001, 0.9999),
+                           check::InRange("ray_range_m", ray_range_m, 0.001, 1e4),
                            check::InRange("p_min", p_min, 0.0001, 0.5), check::InRange("p_max", p_max, 0.5, 0.9999),
                            check::NonNegative("inflation_radius_m", inflation_radius_m),
                            check::NonNegative("speed_inflation_s", speed_inflation_s), check::NonNegative("horizon_s", horizon_s),
@@ -191,7 +192,14 @@ Status MapOptions::Validate() const {
   }
   const Eigen::Vector3d n = (window_size_m / resolution_m).array().ceil();
   if (n.prod() > 2e8) return Status::Invalid("window_size_m / resolution_m gives more than 2e8 cells: " + FormatFieldValue(n.prod()));
-  if (p_min > p_free || p_max < p_occ) return Status::Invalid("p_min must be <= p_free and p_max >= p_occ");
+  if (p_min > p_free || p_max < p_occ) {
+    return Status::Invalid("p_min must be <= p_free and p_max >= p_occ, got p_min " + FormatFieldValue(p_min) + ", p_free " +
+                           FormatFieldValue(p_free) + ", p_occ " + FormatFieldValue(p_occ) + ", p_max " + FormatFieldValue(p_max));
+  }
+  if (slide_threshold_m > 0.25 * window_size_m.minCoeff()) {
+    return Status::Invalid("slide_threshold_m must be at most a quarter of the smallest window side (" +
+                           FormatFieldValue(0.25 * window_size_m.minCoeff()) + " m), got " + FormatFieldValue(slide_threshold_m));
+  }
   // 16-bit inflation counters hold the count of a ball of up to 20 cells radius (33,401 cells).
   if (inflation_radius_m / resolution_m > 20) {
     return Status::Invalid("inflation_radius_m must be at most 20 cells (" + FormatFieldValue(20 * resolution_m) + " m), got " +
@@ -255,9 +263,12 @@ std::size_t OccupancyMap::MemoryBytes() const {
 
 OccupancyMap::Cell OccupancyMap::CellOf(const Eigen::Vector3d& p_W) const {
   // Non-finite or huge coordinates map to a cell far outside any window (never UB in the cast).
+  // Huge or infinite coordinates clamp to +-1e9 cells (outside any window, on their side, so
+  // a box bound stays a bound); NaN maps to a cell far below any window.
   const auto axis = [this](double v) {
     const double c = v * inv_res_;
-    return std::isfinite(c) && std::abs(c) < 1e9 ? FloorToInt(c) : std::numeric_limits<int>::min() / 2;
+    if (std::isnan(c)) return std::numeric_limits<int>::min() / 2;
+    return FloorToInt(std::clamp(c, -1e9, 1e9));
   };
   return {axis(p_W.x()), axis(p_W.y()), axis(p_W.z())};
 }
@@ -505,7 +516,8 @@ Status OccupancyMap::InsertStaticPoints(const Eigen::Vector3d& origin_W, const s
     // Exactly |end - start|_1 steps, each along the axis of the nearest boundary among those
     // that have not reached their end (exhausted axes have t = inf), so the walk ends on the
     // end cell whatever the rounding.
-    for (int k = 0; k < total; ++k) {
+    int k = 0;
+    for (; k < total; ++k) {
       {
         std::uint64_t& w = touched[li >> 6];
         const std::uint64_t bit = std::uint64_t{1} << (li & 63);
@@ -537,7 +549,7 @@ Status OccupancyMap::InsertStaticPoints(const Eigen::Vector3d& origin_W, const s
       }
       li = tab[0][ux] + tab[1][uy] + tab[2][uz];
     }
-    visited += static_cast<std::size_t>(total);
+    visited += static_cast<std::size_t>(inside ? total : k + 1);
     if (!inside) continue;
     // The end cell: a hit (which wins over misses in this batch), or a miss for a cut ray.
     std::uint64_t& w = touched[li >> 6];
@@ -696,7 +708,10 @@ Status OccupancyMap::UpdateDynamic(const std::vector<TrackedObstacle>& tracks, d
     const PolynomialTrajectory& p = t.prediction;
     if (!t.box.half_size.allFinite() || (t.box.half_size.array() < 0.0).any() || !std::isfinite(p.t0_s) ||
         !p.coeffs[0].allFinite() || !p.coeffs[1].allFinite() || !p.coeffs[2].allFinite()) {
-      return Status::Invalid("map: track " + std::to_string(t.id) + " has a non-finite or negative box or prediction");
+      return Status::Invalid("map: track " + std::to_string(t.id) + " has a non-finite or negative box.half_size " +
+                             FormatFieldValue(t.box.half_size) + " or a non-finite prediction (t0_s " + FormatFieldValue(p.t0_s) +
+                             ", coeffs " + FormatFieldValue(p.coeffs[0]) + " " + FormatFieldValue(p.coeffs[1]) + " " +
+                             FormatFieldValue(p.coeffs[2]) + ")");
     }
   }
   if (!placed_) return Status::Invalid("map: SetRobotPosition must come before the first update");
@@ -708,9 +723,34 @@ Status OccupancyMap::UpdateDynamic(const std::vector<TrackedObstacle>& tracks, d
 }
 
 bool OccupancyMap::LineOfSight(const Eigen::Vector3d& a_W, const Eigen::Vector3d& b_W, UnknownIs unknown) const {
+  if (!a_W.allFinite() || !b_W.allFinite()) return false;
+  // Outside the window everything is unknown: clip the segment to the window box first.
+  const Eigen::Vector3d box_lo = base_W_;
+  const Eigen::Vector3d box_hi = base_W_ + n_.cast<double>() * options_.resolution_m;
+  double t0 = 0.0;
+  double t1 = 1.0;
+  const Eigen::Vector3d d_W = b_W - a_W;
+  for (int k = 0; k < 3; ++k) {
+    if (std::abs(d_W[k]) < 1e-15) {
+      if (a_W[k] < box_lo[k] || a_W[k] >= box_hi[k]) t1 = -1.0;
+      continue;
+    }
+    double ta = (box_lo[k] - a_W[k]) / d_W[k];
+    double tb = (box_hi[k] - a_W[k]) / d_W[k];
+    if (ta > tb) std::swap(ta, tb);
+    t0 = std::max(t0, ta);
+    t1 = std::min(t1, tb);
+  }
+  const bool clipped = t0 > 0.0 || t1 < 1.0;
+  if (clipped && unknown == UnknownIs::kOccupied) return false;
+  if (t0 > t1) return true;  // wholly outside, unknown taken as free
+  // Walk the inside part, its clipped ends pulled a hair inside so they are window cells.
+  const double eps = 1e-9;
+  const double s0 = t0 > 0.0 ? std::min(t0 + eps, t1) : 0.0;
+  const double s1 = t1 < 1.0 ? std::max(t1 - eps, s0) : 1.0;
   const double inv_res = 1.0 / options_.resolution_m;
-  const Eigen::Vector3d o = a_W * inv_res;
-  const Eigen::Vector3d e = b_W * inv_res;
+  const Eigen::Vector3d o = (a_W + s0 * d_W) * inv_res;
+  const Eigen::Vector3d e = (a_W + s1 * d_W) * inv_res;
   const Eigen::Vector3d d = e - o;
   Cell g = o.array().floor().cast<int>();
   const Cell g1 = e.array().floor().cast<int>();

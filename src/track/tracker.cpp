@@ -181,6 +181,21 @@ Status Tracker::Update(double t_s, const std::vector<Eigen::Vector3f>& dynamic_p
     }
   }
   if (sensor_origin_W != nullptr && !sensor_origin_W->allFinite()) return Status::Invalid("tracker: sensor origin is not finite");
+  // The clustering grid packs 2^21 cells per axis: refuse a frame wider than that up front.
+  if (!dynamic_points_W.empty()) {
+    Eigen::Vector3f lo = dynamic_points_W.front();
+    Eigen::Vector3f hi = lo;
+    for (const Eigen::Vector3f& p : dynamic_points_W) {
+      lo = lo.cwiseMin(p);
+      hi = hi.cwiseMax(p);
+    }
+    const double span = (hi - lo).cast<double>().maxCoeff();
+    const double max_span = ((1 << 21) - 16) * (options_.cluster_eps_m / std::sqrt(3.0));
+    if (span > max_span) {
+      return Status::Invalid("tracker: the frame's dynamic points span " + FormatFieldValue(span) + " m, more than " +
+                             FormatFieldValue(max_span) + " m");
+    }
+  }
   last_t_s_ = t_s;
   stats_ = TrackerStats{};
   stats_.points = dynamic_points_W.size();
@@ -219,7 +234,9 @@ Status Tracker::Update(double t_s, const std::vector<Eigen::Vector3f>& dynamic_p
       continue;
     }
     const Detection& d = detections_[static_cast<std::size_t>(j)];
-    if ((d.box.center_W - predicted[i]).norm() > options_.maneuver_threshold_m &&
+    // A restart needs a velocity to deviate from: with one sample the prediction is just the
+    // last position, and a fast object would otherwise be restarted every frame.
+    if (hist.size() >= 2 && (d.box.center_W - predicted[i]).norm() > options_.maneuver_threshold_m &&
         static_cast<int>(hist.size()) > options_.maneuver_keep) {
       hist.erase(hist.begin(), hist.end() - options_.maneuver_keep);
       sup.erase(sup.begin(), sup.end() - options_.maneuver_keep);

@@ -92,9 +92,21 @@ TEST_F(SequenceDir, BadFilesAreNamed) {
   EXPECT_NE(ErrorOf([&] { SequenceReader r(dir_.string()); }).find("poses.txt:1: expected 12 finite numbers"),
             std::string::npos);
   Write("poses.txt", "2 0 0 0 0 1 0 0 0 0 1 0\n1 0 0 0 0 1 0 0 0 0 1 0\n");
-  EXPECT_NE(ErrorOf([&] { SequenceReader r(dir_.string()); }).find("poses.txt:1: rotation is not orthonormal"),
+  EXPECT_NE(ErrorOf([&] { SequenceReader r(dir_.string()); }).find("poses.txt:1: rotation is not orthonormal with determinant +1"),
             std::string::npos);
+  Write("poses.txt", "-1 0 0 0 0 1 0 0 0 0 1 0\n1 0 0 0 0 1 0 0 0 0 1 0\n");  // a reflection
+  EXPECT_NE(ErrorOf([&] { SequenceReader r(dir_.string()); }).find("poses.txt:1: rotation is not orthonormal"), std::string::npos);
+  Write("poses.txt", "1 0 0 0 0 1 0 0 0 0 1 0 7\n1 0 0 0 0 1 0 0 0 0 1 0\n");
+  EXPECT_NE(ErrorOf([&] { SequenceReader r(dir_.string()); }).find("poses.txt:1: more than 12 numbers"), std::string::npos);
   WriteFrames(2);
+  const std::string header = "frame,t_s,id,name,shape,exists,x,y,z,vx,vy,vz,half_x,half_y,half_z\n";
+  Write("objects.csv", header + "-1,0.1,2,ball,sphere,1,1,2,3,4,5,6,0.2,0.2,0.2\n");
+  EXPECT_NE(ErrorOf([&] { SequenceReader r(dir_.string()); }).find("objects.csv:2: frame is not a non-negative integer: '-1'"),
+            std::string::npos);
+  Write("objects.csv", header + "1,0.1,2.5,ball,sphere,1,1,2,3,4,5,6,0.2,0.2,0.2\n");
+  EXPECT_NE(ErrorOf([&] { SequenceReader r(dir_.string()); }).find("id is not a non-negative integer: '2.5'"), std::string::npos);
+  Write("objects.csv", header + "1,0.1,2,ball,sphere,true,1,2,3,4,5,6,0.2,0.2,0.2\n");
+  EXPECT_NE(ErrorOf([&] { SequenceReader r(dir_.string()); }).find("exists must be 0 or 1, got 'true'"), std::string::npos);
   Write("objects.csv", "header\n1,0.1,2,ball\n");
   EXPECT_NE(ErrorOf([&] { SequenceReader r(dir_.string()); }).find("objects.csv:2: expected 15 columns"), std::string::npos);
   fs::remove(dir_ / "objects.csv");

@@ -1613,5 +1613,50 @@ TEST(OccupancyMapMemory, DefaultWindowIsBelow100MB) {
   EXPECT_GE(map.MemoryBytes(), cells * (sizeof(float) + sizeof(std::uint16_t) + 2));
 }
 
+
+// Review findings: probabilities at 0.5 made unknown cells free; LineOfSight took NaN and
+// walked outside the window.
+TEST(OccupancyMapReview, HalfProbabilitiesAndHugeSlideThresholdsAreRefused) {
+  MapOptions o;
+  o.p_free = 0.5;
+  EXPECT_NE(o.Validate().message().find("p_free"), std::string::npos);
+  o = MapOptions{};
+  o.p_occ = 0.5;
+  EXPECT_NE(o.Validate().message().find("p_occ"), std::string::npos);
+  o = MapOptions{};
+  o.slide_threshold_m = 15.0;
+  EXPECT_NE(o.Validate().message().find("slide_threshold_m"), std::string::npos);
+  o = MapOptions{};
+  o.ray_range_m = 1e9;
+  EXPECT_NE(o.Validate().message().find("ray_range_m"), std::string::npos);
+}
+
+TEST(OccupancyMapReview, LineOfSightOutsideTheWindowAndBadInput) {
+  OccupancyMap map(SmallOptions(0.1));
+  ASSERT_TRUE(map.SetRobotPosition({0.05, 0.05, 1.05}).ok());
+  const Eigen::Vector3d a(0.05, 0.05, 1.05);
+  EXPECT_FALSE(map.LineOfSight(a, Eigen::Vector3d(NAN, 0, 0), UnknownIs::kFree));
+  // Leaving the window: unknown beyond it.
+  const Eigen::Vector3d far(1e7, 3.0, 1.0);
+  EXPECT_TRUE(map.LineOfSight(a, far, UnknownIs::kFree));   // clipped, cheap
+  EXPECT_FALSE(map.LineOfSight(a, far, UnknownIs::kOccupied));
+  // Wholly outside.
+  EXPECT_TRUE(map.LineOfSight(Eigen::Vector3d(50, 50, 1), Eigen::Vector3d(60, 50, 1), UnknownIs::kFree));
+  EXPECT_FALSE(map.LineOfSight(Eigen::Vector3d(50, 50, 1), Eigen::Vector3d(60, 50, 1), UnknownIs::kOccupied));
+  // An obstacle inside the window on the clipped part still blocks.
+  ASSERT_TRUE(map.InsertStaticPoints(a, {Eigen::Vector3f(1.05F, 0.05F, 1.05F)}).ok());
+  EXPECT_FALSE(map.LineOfSight(a, Eigen::Vector3d(1e7, 0.05, 1.05), UnknownIs::kFree));
+}
+
+TEST(OccupancyMapReview, InfiniteBoxBoundsStillBound) {
+  OccupancyMap map(SmallOptions(0.1));
+  ASSERT_TRUE(map.SetRobotPosition({0.05, 0.05, 1.05}).ok());
+  ASSERT_TRUE(map.InsertStaticPoints({0.05, 0.05, 1.05}, {Eigen::Vector3f(1.05F, 0.05F, 1.05F)}).ok());
+  std::vector<Eigen::Vector3d> out;
+  const double inf = std::numeric_limits<double>::infinity();
+  map.StaticOccupiedPoints(Eigen::Vector3d::Constant(-inf), Eigen::Vector3d::Constant(inf), out);
+  EXPECT_EQ(out.size(), 1u);
+}
+
 }  // namespace
 }  // namespace dynfly::map

@@ -1108,5 +1108,38 @@ TEST(TrackerCuboid, DistantVoxelsAreNotMerged) {
   }
 }
 
+
+// Review finding: a fast object at a low frame rate (a car at 6 m/s seen at 10 Hz moves 0.6 m
+// a frame, above the maneuver threshold) was restarted every frame from a single sample and
+// never got a velocity.
+TEST(TrackerPrediction, FastObjectAtLowFrameRateGetsItsVelocity) {
+  Tracker tracker;
+  const std::vector<Eigen::Vector3d> offsets = BlobOffsets(11);
+  const Eigen::Vector3d v(0.0, 6.0, 0.0);
+  for (int f = 0; f < 6; ++f) {
+    Points points;
+    AddBlob(points, Eigen::Vector3d(20.0, -10.0, 1.0) + v * (0.1 * f), offsets);
+    ASSERT_TRUE(tracker.Update(0.1 * f, points).ok());
+  }
+  ASSERT_EQ(tracker.tracks().size(), 1u);
+  EXPECT_EQ(tracker.tracks()[0].motion, MotionClass::kConstantVelocity);
+  EXPECT_LT((tracker.tracks()[0].v_W - v).norm(), 1e-6);
+}
+
+// Review finding: a frame too wide for the clustering grid threw after the clock had moved.
+TEST(TrackerInput, FrameWiderThanTheGridIsRefusedAndLeavesTheStateUnchanged) {
+  Tracker tracker;
+  const std::vector<Eigen::Vector3d> offsets = BlobOffsets(12);
+  Points near;
+  AddBlob(near, Eigen::Vector3d(1.0, 1.0, 1.0), offsets);
+  ASSERT_TRUE(tracker.Update(1.0, near).ok());
+  Points wide = near;
+  AddBlob(wide, Eigen::Vector3d(5e5, 1.0, 1.0), offsets);
+  const Status s = tracker.Update(5.0, wide);
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("span"), std::string::npos) << s.message();
+  EXPECT_TRUE(tracker.Update(1.1, near).ok()) << "the refused frame moved the clock";
+}
+
 }  // namespace
 }  // namespace dynfly::track

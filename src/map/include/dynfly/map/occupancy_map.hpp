@@ -113,7 +113,9 @@ class OccupancyMap {
   // Occupied in either layer (static inflated, or dynamic).
   bool Blocked(const Cell& c, UnknownIs unknown) const;
   bool Blocked(const Eigen::Vector3d& p_W, UnknownIs unknown) const;
-  // True if no cell crossed by the segment a-b is blocked (inflated static or dynamic).
+  // True if no cell crossed by the segment a-b is blocked (inflated static or dynamic); the
+  // parts outside the window are unknown (so false with UnknownIs::kOccupied). False for a
+  // non-finite end. Cost: the cells crossed inside the window.
   bool LineOfSight(const Eigen::Vector3d& a_W, const Eigen::Vector3d& b_W, UnknownIs unknown) const;
   // Centers of the raw occupied static cells in the box [lo, hi] (the corridor builder's input).
   void StaticOccupiedPoints(const Eigen::Vector3d& lo_W, const Eigen::Vector3d& hi_W, std::vector<Eigen::Vector3d>& out) const;
@@ -175,7 +177,7 @@ class OccupancyMap {
   std::vector<std::uint32_t> axis_table_;  // per-axis local offsets of the window-relative coordinate
   Eigen::Vector3d base_W_ = Eigen::Vector3d::Zero();  // corner of the window's first cell
   std::vector<std::uint64_t> end_bits_, end_cut_bits_;  // end cells already cast in the batch (hit / cut rays)
-  std::vector<std::uint32_t> ends_;  // per-axis local offsets of the unwrapped window coordinate
+  std::vector<std::uint32_t> ends_;        // cells set in end_bits_ / end_cut_bits_ this batch, to clear them  // per-axis local offsets of the unwrapped window coordinate
   std::vector<Eigen::Vector3i> kernel_;
   MapStats stats_;
 };

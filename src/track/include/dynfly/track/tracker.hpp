@@ -20,7 +20,8 @@
 // at the mean lateral position; half sizes are then measured from that center. For a sphere
 // this recovers the true center.
 // A measurement farther than maneuver_threshold_m from the prediction (a reversal, a bounce)
-// restarts the fit from the last few centers, so a turn is forgotten in a few frames.
+// restarts the fit from it (and maneuver_keep older centers), so a turn is forgotten in a
+// few frames; a track with a single sample has no velocity yet and is never restarted.
 // Cost per frame: O(n log n) clustering for n points, O((T + D)^3) assignment for T tracks
 // and D detections, O(window) fitting per track.
 #pragma once
@@ -98,7 +99,8 @@ class Tracker {
   explicit Tracker(const TrackerOptions& options = {});
 
   // One frame of dynamic points in W at time t_s. Bad input (time going backwards, a
-  // non-finite point or origin, a point beyond 1e9 voxels of the origin) is refused with a Status naming
+  // non-finite point or origin, a point beyond 1e9 voxels of the origin, a frame wider than
+  // 2^21 clustering cells) is refused with a Status naming
   // it, and the state is left as it was. Tracks unseen for more than max_coast_s are removed
   // first, then the frame is associated.
   // sensor_origin_W, if given, enables depth completion.
