@@ -604,10 +604,6 @@ void OccupancyMap::MarkRun(std::size_t start, std::size_t length) {
   stats_.dynamic_cells += length;
 }
 
-void OccupancyMap::Mark(const Cell& c) {
-  if (InWindow(c)) MarkRun(Local(c), 1);
-}
-
 void OccupancyMap::MarkColumn(int x, int y, int z0, int z1) {
   // Cells (x, y, z0..z1), all in the window: contiguous in memory but for one wrap in z, so
   // one or two runs; marking and clearing cost follows the columns, not the cells.

@@ -67,7 +67,6 @@ class MapReader {
   }
   // A reader of the mapping under `key` (which must be present).
   MapReader Child(const std::string& key) { return MapReader(Node(key), Sub(key), file_, key_lines_.at(key)); }
-  const std::string& file() const { return file_; }
 
   // Reads key into value if present; leaves the default otherwise.
   template <class T>

@@ -7,12 +7,6 @@
 
 namespace dynfly::track {
 
-std::uint64_t DbscanCellKey(int x, int y, int z) {
-  constexpr std::int64_t kOffset = 1 << 20;
-  const auto f = [](int v) { return static_cast<std::uint64_t>((static_cast<std::int64_t>(v) + kOffset) & 0x1FFFFF); };
-  return (f(x) << 42) | (f(y) << 21) | f(z);
-}
-
 bool CellPacker::Fit(const std::vector<CellIndex>& cells) {
   if (cells.empty()) return true;
   CellIndex lo = cells.front();

@@ -355,15 +355,23 @@ TEST(Dbscan, MinPointsCountsThePointItself) {
 }
 
 TEST(Dbscan, CellKeysOfNeighbouringCellsAreDistinct) {
-  // The grid must not alias the 27 cells around any cell, negative indices included.
+  // The grid must not alias the 27 cells around any cell, negative indices included, and the
+  // packed keys must sort like (x, y, z).
   for (const int base : {-1000000, -3, -1, 0, 1, 7, 1000000}) {
-    std::set<std::uint64_t> keys;
+    std::vector<CellIndex> cells;
     for (int dx = -1; dx <= 1; ++dx) {
       for (int dy = -1; dy <= 1; ++dy) {
-        for (int dz = -1; dz <= 1; ++dz) keys.insert(DbscanCellKey(base + dx, base - dy, base + 2 * dz));
+        for (int dz = -1; dz <= 1; ++dz) cells.push_back({base + dx, base - dy, base + 2 * dz});
       }
     }
+    CellPacker packer;
+    ASSERT_TRUE(packer.Fit(cells));
+    std::set<std::uint64_t> keys;
+    for (const CellIndex& c : cells) keys.insert(packer.Key(c.x, c.y, c.z));
     EXPECT_EQ(keys.size(), 27u) << "base " << base;
+    for (const CellIndex& a : cells) {
+      for (const CellIndex& b : cells) EXPECT_EQ(a < b, packer.Key(a.x, a.y, a.z) < packer.Key(b.x, b.y, b.z));
+    }
   }
 }
 

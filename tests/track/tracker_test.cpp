@@ -1083,7 +1083,7 @@ TEST(TrackerInput, NonFiniteSensorOriginIsRefusedAndLeavesTheStateUnchanged) {
 TEST(TrackerCuboid, DistantVoxelsAreNotMerged) {
   // Two objects exactly 2^21 voxels apart along x (voxel_m 0.01: 20971.52 m, a long but
   // possible flight with a fine voxel). Each must give its own detection at its own center.
-  // Fixed bug, kept as a regression test: the thinning step identifies voxels by DbscanCellKey, which keeps 21 bits per axis
+  // Fixed bug, kept as a regression test: the thinning step identified voxels by a packed key of 21 bits per axis
   // (documented range: cells -2^20..2^20-1, i.e. +-10.5 km at voxel_m 0.01, +-157 km at the
   // 0.15 m default) and wraps outside it. The tracker neither refuses points beyond that range
   // nor handles them: the two objects' voxels get equal keys and are averaged into

@@ -149,7 +149,6 @@ class OccupancyMap {
   // Range of a + b s + c s^2 over [s0, s1].
   static Range AxisRange(double a, double b, double c, double s0, double s1);
   std::vector<Intervals> sweep_x_, sweep_y_;
-  void Mark(const Cell& c);
   void MarkColumn(int x, int y, int z0, int z1);
   void MarkRun(std::size_t start, std::size_t length);
 

@@ -53,12 +53,9 @@ class Dbscan {
   std::vector<int> cell_has_core_;
 };
 
-// Key of a grid cell packed in 64 bits: 21 bits per axis (cells -2^20..2^20-1 per axis).
-std::uint64_t DbscanCellKey(int x, int y, int z);
-
 // Packs cells relative to a corner into 64-bit keys that sort like (x, y, z), for sorting
 // (integer keys sort several times faster than tuples). A frame spanning more than 2^21 - 8
-// cells on an axis cannot be packed: Pack() returns false.
+// cells on an axis cannot be packed: Fit() returns false.
 struct CellPacker {
   CellIndex origin;  // a corner two cells below the smallest cell, so neighbours at -2 pack
   bool Fit(const std::vector<CellIndex>& cells);
