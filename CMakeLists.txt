@@ -27,6 +27,7 @@ find_package(nlohmann_json 3 REQUIRED)
 
 add_subdirectory(src/core)
 add_subdirectory(src/io)
+add_subdirectory(src/detect)
 add_subdirectory(src/track)
 add_subdirectory(src/map)
 add_subdirectory(src/sim)

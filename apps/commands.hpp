@@ -7,7 +7,7 @@ namespace dynfly::apps {
 
 // `dynfly record`, `dynfly scenes`, `dynfly check-scene`.
 void AddSceneCommands(CLI::App& app);
-// `dynfly eval-track`.
+// `dynfly eval-track`, `dynfly eval-detect`.
 void AddEvalCommands(CLI::App& app);
 
 }  // namespace dynfly::apps

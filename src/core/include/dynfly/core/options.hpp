@@ -64,6 +64,64 @@ std::vector<FieldDoc> DocumentFields(const Options& defaults = Options{}) {
   return c.rows;
 }
 
+// Sets one field from "key=value" text (the CLI's --set); throws dynfly::Error naming the key
+// if it is unknown or the value does not parse as the field's type.
+struct FieldSetter {
+  std::string key;
+  std::string value;
+  bool found = false;
+
+  template <class T>
+  void operator()(const char* k, T& field, const char*, const char*) {
+    if (key != k) return;
+    found = true;
+    Parse(field);
+  }
+
+ private:
+  void Fail(const char* type) const {
+    throw Error("--set " + key + "=" + value + ": the value is not " + type);
+  }
+  void Parse(double& f) const {
+    std::size_t used = 0;
+    try {
+      f = std::stod(value, &used);
+    } catch (const std::exception&) {
+      Fail("a number");
+    }
+    if (used != value.size() || !std::isfinite(f)) Fail("a finite number");
+  }
+  void Parse(int& f) const {
+    std::size_t used = 0;
+    try {
+      f = std::stoi(value, &used);
+    } catch (const std::exception&) {
+      Fail("an integer");
+    }
+    if (used != value.size()) Fail("an integer");
+  }
+  void Parse(bool& f) const {
+    if (value == "true" || value == "1") {
+      f = true;
+    } else if (value == "false" || value == "0") {
+      f = false;
+    } else {
+      Fail("true or false");
+    }
+  }
+  void Parse(std::string& f) const { f = value; }
+  void Parse(Eigen::Vector3d&) const { Fail("settable here (a vector)"); }
+};
+
+template <class Options>
+void SetField(Options& options, const std::string& assignment) {
+  const std::size_t eq = assignment.find('=');
+  if (eq == std::string::npos || eq == 0) throw Error("--set " + assignment + ": expected KEY=VALUE");
+  FieldSetter setter{assignment.substr(0, eq), assignment.substr(eq + 1)};
+  Options::VisitFields(options, setter);
+  if (!setter.found) throw Error("--set " + assignment + ": unknown key '" + setter.key + "'");
+}
+
 // Small checks for Validate() implementations: each returns a message naming key and value.
 namespace check {
 inline Status Finite(const char* key, double v) {

@@ -1,0 +1,748 @@
+#include "dynfly/detect/detector.hpp"
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+#include <deque>
+#include <limits>
+#include <numbers>
+
+#include "frame_out.hpp"
+
+namespace dynfly::detect {
+namespace {
+
+constexpr float kInf = std::numeric_limits<float>::infinity();
+constexpr double kDeg = std::numbers::pi / 180.0;
+constexpr double kMaxAbsCoordinateM = 1e5;  // beyond this a pose or point is not a local navigation frame
+
+// atan2 to about 1e-5 rad (a pixel is 1e-2 rad): a minimax polynomial for atan on [0, 1] and
+// the octant symmetries. std::atan2 costs about three times as much and dominates the tests.
+inline float FastAtan2(float y, float x) {
+  const float ax = std::fabs(x);
+  const float ay = std::fabs(y);
+  const float hi = std::max(ax, ay);
+  if (hi == 0.0F) return 0.0F;
+  const float a = std::min(ax, ay) / hi;
+  const float s = a * a;
+  float r = ((-0.0464964749F * s + 0.15931422F) * s - 0.327622764F) * s * a + a;
+  if (ay > ax) r = 1.57079637F - r;
+  if (x < 0.0F) r = 3.14159274F - r;
+  return y < 0.0F ? -r : r;
+}
+
+inline int FloorToInt(float v) {
+  const int i = static_cast<int>(v);
+  return i - (static_cast<float>(i) > v ? 1 : 0);
+}
+
+// One point stored in a depth image.
+struct StoredPoint {
+  float range_m = 0.0F;    // from the image's viewpoint
+  float t_rel_s = 0.0F;    // capture time minus the image's opening stamp
+  float rate2_mps = 0.0F;  // test 2 chain: receding range rate of the last link
+  float rate3_mps = 0.0F;  // test 3 chain: approaching range rate of the last link
+  std::int32_t next = -1;  // next point of the same pixel
+  std::int32_t pixel = 0;
+  std::uint32_t frame = 0;  // serial of the frame it came from
+  std::uint8_t is_static = 1;
+  std::uint8_t chain2 = 0;
+  std::uint8_t chain3 = 0;
+  std::uint8_t pad = 0;
+};
+static_assert(sizeof(StoredPoint) == 32);
+
+struct Pixel {
+  int col = 0;
+  int row = 0;
+  float range_m = 0.0F;
+  bool ok = false;
+};
+
+// A processed point waiting for the buffer delay.
+struct PendingPoint {
+  Eigen::Vector3f p_W;
+  float dt_s = 0.0F;
+  float rate2_mps = 0.0F;
+  float rate3_mps = 0.0F;
+  std::uint8_t is_static = 1;
+  std::uint8_t chain2 = 0;
+  std::uint8_t chain3 = 0;
+  std::uint8_t suspect = 0;  // occluded some image's static background without being labelled dynamic
+};
+
+struct PendingFrame {
+  double stamp_s = 0.0;
+  std::uint32_t serial = 0;
+  Pose T_WS;
+  std::vector<PendingPoint> points;
+};
+
+// The geometry of every depth image (shared: fixed by the options).
+struct ImageGeometry {
+  int width = 0;
+  int height = 0;
+  bool wrap = false;
+  float az_min = 0.0F;
+  float el_min = 0.0F;
+  float inv_hres = 0.0F;
+  float inv_vres = 0.0F;
+  float hres = 0.0F;
+  float vres = 0.0F;
+  int max_window = 1;
+  std::vector<std::uint8_t> in_view;  // pixel lies inside the sensor's field of view (free space)
+  float free_range = 0.0F;           // 0: no free-space evidence
+
+  Pixel Project(const Eigen::Vector3f& p_I) const {
+    Pixel px;
+    const float rho2 = p_I.x() * p_I.x() + p_I.y() * p_I.y();
+    px.range_m = std::sqrt(rho2 + p_I.z() * p_I.z());
+    if (!(px.range_m > 1e-6F)) return px;
+    int col = FloorToInt((FastAtan2(p_I.y(), p_I.x()) - az_min) * inv_hres);
+    const int row = FloorToInt((FastAtan2(p_I.z(), std::sqrt(rho2)) - el_min) * inv_vres);
+    if (row < 0 || row >= height) return px;
+    if (wrap) {
+      col = col >= width ? col - width : (col < 0 ? col + width : col);
+    }
+    if (col < 0 || col >= width) return px;
+    px.col = col;
+    px.row = row;
+    px.ok = true;
+    return px;
+  }
+  int HalfWindow(float rad, float res) const {
+    const int n = static_cast<int>(std::ceil(rad / res - 1e-4F));
+    return std::clamp(n, 0, max_window);
+  }
+  // Calls f(pixel index) over the window of half widths (hw, vw) around (col, row); stops
+  // when f returns true and then returns true.
+  template <class F>
+  bool ForWindow(int col, int row, int hw, int vw, F&& f) const {
+    const int r0 = std::max(0, row - vw);
+    const int r1 = std::min(height - 1, row + vw);
+    const bool full = 2 * hw + 1 >= width;
+    for (int r = r0; r <= r1; ++r) {
+      const int base = r * width;
+      if (wrap && !full) {
+        for (int dc = -hw; dc <= hw; ++dc) {
+          int c = col + dc;
+          c = c < 0 ? c + width : (c >= width ? c - width : c);
+          if (f(base + c)) return true;
+        }
+      } else {
+        const int c0 = full ? 0 : std::max(0, col - hw);
+        const int c1 = full ? width - 1 : std::min(width - 1, col + hw);
+        for (int c = c0; c <= c1; ++c) {
+          if (f(base + c)) return true;
+        }
+      }
+    }
+    return false;
+  }
+};
+
+struct DepthImage {
+  bool in_use = false;
+  double open_s = 0.0;
+  float newest_rel_s = 0.0F;  // latest capture time stored, relative to open_s
+  Eigen::Matrix3f R_IW = Eigen::Matrix3f::Identity();
+  Eigen::Vector3f t_IW = Eigen::Vector3f::Zero();
+  std::vector<float> static_min, static_max, all_min, all_max;
+  std::vector<std::int32_t> head;
+  std::vector<std::uint8_t> count;
+  std::vector<StoredPoint> points;
+
+  void Allocate(std::size_t pixels, std::size_t capacity) {
+    static_min.assign(pixels, kInf);
+    static_max.assign(pixels, -kInf);
+    all_min.assign(pixels, kInf);
+    all_max.assign(pixels, -kInf);
+    head.assign(pixels, -1);
+    count.assign(pixels, 0);
+    points.reserve(capacity);
+  }
+  void Open(double stamp_s, const Pose& T_WS) {
+    std::fill(static_min.begin(), static_min.end(), kInf);
+    std::fill(static_max.begin(), static_max.end(), -kInf);
+    std::fill(all_min.begin(), all_min.end(), kInf);
+    std::fill(all_max.begin(), all_max.end(), -kInf);
+    std::fill(head.begin(), head.end(), -1);
+    std::fill(count.begin(), count.end(), std::uint8_t{0});
+    points.clear();
+    in_use = true;
+    open_s = stamp_s;
+    newest_rel_s = 0.0F;
+    const Pose T_IW = T_WS.Inverse();
+    R_IW = T_IW.R().cast<float>();
+    t_IW = T_IW.p.cast<float>();
+  }
+  std::size_t Bytes() const {
+    return static_min.capacity() * 4 * sizeof(float) + head.capacity() * sizeof(std::int32_t) + count.capacity() +
+           points.capacity() * sizeof(StoredPoint);
+  }
+};
+
+// Which of tests 2 and 3 (they mirror each other).
+enum class Chain { kAway, kTowards };
+
+struct ChainParams {
+  float v_min, acc, occ_depth, occ_rad, cons_depth, cons_rad, cons_dis, edge_depth, edge_rad;
+  int times;
+};
+
+}  // namespace
+
+struct MovingPointDetector::Impl {
+  ImageGeometry geo;
+  std::vector<DepthImage> images;
+  int newest = -1;  // ring index of the newest image
+  std::deque<PendingFrame> pending;
+  std::vector<PendingFrame> spare;  // recycled pending frames (their buffers kept)
+  std::uint32_t serial = 0;
+  double last_stamp_s = -std::numeric_limits<double>::infinity();
+  ChainParams away{}, towards{};
+  FrameOut frame_out;
+  // Per-frame scratch.
+  std::vector<Eigen::Vector3f> p_W;
+  std::vector<std::uint8_t> valid;
+  std::vector<std::uint8_t> event;
+
+  std::size_t ImageCount() const { return images.size(); }
+  const DepthImage* Image(int age) const {  // age 0: newest
+    if (newest < 0) return nullptr;
+    const int n = static_cast<int>(images.size());
+    const DepthImage& img = images[static_cast<std::size_t>(((newest - age) % n + n) % n)];
+    return img.in_use ? &img : nullptr;
+  }
+};
+
+// ---------------------------------------------------------------------------------------------
+// Options.
+
+DetectorOptions DetectorOptions::Preset(const std::string& name) {
+  DetectorOptions o;
+  if (name == "mid360") {
+    o.free_space_range_m = 40.0;  // the simulated Mid-360's range (scene forest_dynamic)
+    return o;
+  }
+  if (name == "depth_camera") {
+    // The simulated D435-class camera: 160 x 120 px over 87 x 58 deg (9.5 mrad per pixel), 30 Hz,
+    // 0.3-10 m, noise 0.001 d^2. Pixels 2x the camera's; images of 3 frames, 6 of them (0.6 s
+    // of history); the field of view plus 12 degrees for yaw within an image's life.
+    o.max_depth_images = 6;
+    o.depth_image_dur_s = 0.1;
+    o.hor_res_rad = 0.019;
+    o.ver_res_rad = 0.019;
+    o.az_min_deg = -55.5;
+    o.az_max_deg = 55.5;
+    o.el_min_deg = -41.0;
+    o.el_max_deg = 41.0;
+    o.max_pixel_points = 12;
+    o.max_points_per_image = 60000;
+    o.min_range_m = 0.3;
+    o.max_range_m = 10.0;
+    o.enter_max_m = 0.3;
+    o.k_depth_per_m = 0.03;
+    o.hold_suspects = true;  // measured: keeps undetected objects out of the static map (LiDAR: its sparse pixels make it harmful)
+    o.free_space_range_m = 10.0;
+    o.free_space_pinhole = true;
+    o.free_hfov_deg = 87.0;
+    o.free_vfov_deg = 58.0;
+    o.map_cons_depth1_m = 0.3;
+    o.trust_ratio = 0.3;
+    return o;
+  }
+  if (name == "spinning_lidar") {
+    // The simulated 32-line unit: 0.2 deg columns (3.5 mrad), lines 1 deg apart over -16..15 deg,
+    // 10 Hz. Columns 2x the azimuth step; one row per line (finer rows would be empty between
+    // lines); reference 64-line config: 15 images of one frame each, 5 points per pixel.
+    o.max_depth_images = 15;
+    o.depth_image_dur_s = 0.1;
+    o.hor_res_rad = 0.007;
+    o.ver_res_rad = 0.0175;
+    o.el_min_deg = -18.0;
+    o.el_max_deg = 17.0;
+    o.max_pixel_points = 5;
+    o.max_points_per_image = 80000;
+    o.trust_ratio = 0.3;
+    o.free_space_range_m = 60.0;
+    o.free_el_min_deg = -16.0;
+    o.free_el_max_deg = 15.0;
+    return o;
+  }
+  throw Error("unknown detector preset '" + name + "' (known: mid360, depth_camera, spinning_lidar)");
+}
+
+std::vector<std::string> DetectorOptions::PresetNames() { return {"depth_camera", "mid360", "spinning_lidar"}; }
+
+bool DetectorOptions::FullCircle() const { return az_max_deg - az_min_deg >= 360.0 - 1e-9; }
+
+int DetectorOptions::ImageWidth() const {
+  return static_cast<int>(std::ceil((az_max_deg - az_min_deg) * kDeg / hor_res_rad - 1e-9));
+}
+
+int DetectorOptions::ImageHeight() const {
+  return static_cast<int>(std::ceil((el_max_deg - el_min_deg) * kDeg / ver_res_rad - 1e-9));
+}
+
+Status DetectorOptions::Validate() const {
+  using namespace check;
+  Status s = First({
+      InRange("max_depth_images", max_depth_images, 1, 64),
+      Positive("depth_image_dur_s", depth_image_dur_s),
+      NonNegative("buffer_delay_s", buffer_delay_s),
+      InRange("hor_res_rad", hor_res_rad, 1e-4, 0.5),
+      InRange("ver_res_rad", ver_res_rad, 1e-4, 0.5),
+      InRange("az_min_deg", az_min_deg, -180.0, 180.0),
+      InRange("az_max_deg", az_max_deg, -180.0, 180.0),
+      InRange("el_min_deg", el_min_deg, -90.0, 90.0),
+      InRange("el_max_deg", el_max_deg, -90.0, 90.0),
+      InRange("max_pixel_points", max_pixel_points, 1, 255),
+      InRange("max_points_per_image", max_points_per_image, 1, 1e8),
+      NonNegative("min_range_m", min_range_m),
+      InRange("max_range_m", max_range_m, 1e-3, 1e3),
+      NonNegative("enter_max_m", enter_max_m),
+      NonNegative("enter_min_m", enter_min_m),
+      NonNegative("k_depth_per_m", k_depth_per_m),
+      InRange("free_space_range_m", free_space_range_m, 0.0, 1e3),
+      InRange("free_hfov_deg", free_hfov_deg, 0.0, 179.0),
+      InRange("free_vfov_deg", free_vfov_deg, 0.0, 179.0),
+      InRange("free_el_min_deg", free_el_min_deg, -90.0, 90.0),
+      InRange("free_el_max_deg", free_el_max_deg, -90.0, 90.0),
+      InRange("occluded_map_thr1", occluded_map_thr1, 1, max_depth_images),
+      NonNegative("map_cons_depth1_m", map_cons_depth1_m),
+      NonNegative("map_cons_rad1", map_cons_rad1),
+      NonNegative("map_cons_dis1_m", map_cons_dis1_m),
+      Positive("v_min2_mps", v_min2_mps),
+      NonNegative("acc2_mps2", acc2_mps2),
+      Positive("occ_depth2_m", occ_depth2_m),
+      NonNegative("occ_rad2", occ_rad2),
+      NonNegative("map_cons_depth2_m", map_cons_depth2_m),
+      NonNegative("map_cons_rad2", map_cons_rad2),
+      NonNegative("map_cons_dis2_m", map_cons_dis2_m),
+      Positive("depth_cons_max2_m", depth_cons_max2_m),
+      NonNegative("depth_cons_rad2", depth_cons_rad2),
+      InRange("occluded_times2", occluded_times2, 1, 255),
+      Positive("v_min3_mps", v_min3_mps),
+      NonNegative("acc3_mps2", acc3_mps2),
+      Positive("occ_depth3_m", occ_depth3_m),
+      NonNegative("occ_rad3", occ_rad3),
+      NonNegative("map_cons_depth3_m", map_cons_depth3_m),
+      NonNegative("map_cons_rad3", map_cons_rad3),
+      NonNegative("map_cons_dis3_m", map_cons_dis3_m),
+      Positive("depth_cons_max3_m", depth_cons_max3_m),
+      NonNegative("depth_cons_rad3", depth_cons_rad3),
+      InRange("occluded_times3", occluded_times3, 1, 255),
+      InRange("max_window_px", max_window_px, 1, 64),
+      InRange("voxel_m", voxel_m, 0.01, 10.0),
+      InRange("cluster_extend", cluster_extend, 1, 3),
+      InRange("cluster_min_voxels", cluster_min_voxels, 1, 1e6),
+      InRange("box_margin_m", box_margin_m, 0.0, 10.0),
+      Positive("ground_dist_m", ground_dist_m),
+      InRange("ground_max_tilt_deg", ground_max_tilt_deg, 0.0, 89.0),
+      InRange("ground_ransac_iterations", ground_ransac_iterations, 1, 10000),
+      InRange("trust_ratio", trust_ratio, 0.0, 1.0),
+  });
+  if (!s.ok()) return s;
+  if (az_max_deg <= az_min_deg) {
+    return Status::Invalid("az_max_deg (" + FormatFieldValue(az_max_deg) + ") must exceed az_min_deg (" +
+                           FormatFieldValue(az_min_deg) + ")");
+  }
+  if (el_max_deg <= el_min_deg) {
+    return Status::Invalid("el_max_deg (" + FormatFieldValue(el_max_deg) + ") must exceed el_min_deg (" +
+                           FormatFieldValue(el_min_deg) + ")");
+  }
+  if (max_range_m <= min_range_m) {
+    return Status::Invalid("max_range_m (" + FormatFieldValue(max_range_m) + ") must exceed min_range_m (" +
+                           FormatFieldValue(min_range_m) + ")");
+  }
+  const double pixels = static_cast<double>(ImageWidth()) * ImageHeight();
+  if (pixels > 2e7) {
+    return Status::Invalid("depth image of " + std::to_string(ImageWidth()) + " x " + std::to_string(ImageHeight()) +
+                           " pixels is too large (hor_res_rad / ver_res_rad too fine for the field of view)");
+  }
+  return Status::Ok();
+}
+
+// ---------------------------------------------------------------------------------------------
+// Detector.
+
+namespace {
+
+// Some static point of `img` within the angular window of (col, row) lies within tol of range d.
+bool ConsistentWithStatic(const ImageGeometry& geo, const DepthImage& img, const Pixel& px, float tol, float rad,
+                          float dis) {
+  const float half = std::max(dis / px.range_m, rad);
+  const int hw = geo.HalfWindow(half, geo.hres);
+  const int vw = geo.HalfWindow(half, geo.vres);
+  const float d = px.range_m;
+  const auto match = [&](int i) {
+    const auto ui = static_cast<std::size_t>(i);
+    if (img.static_min[ui] > d + tol || img.static_max[ui] < d - tol) return false;
+    for (std::int32_t k = img.head[ui]; k >= 0; k = img.points[static_cast<std::size_t>(k)].next) {
+      const StoredPoint& q = img.points[static_cast<std::size_t>(k)];
+      if (q.is_static != 0 && std::fabs(q.range_m - d) <= tol) return true;
+    }
+    return false;
+  };
+  // The point's own pixel first: a static point usually matches there.
+  return match(px.row * geo.width + px.col) || geo.ForWindow(px.col, px.row, hw, vw, match);
+}
+
+// q lies on a surface of its own frame, not at a depth edge: no same-frame neighbour differs in
+// range by more than max_diff.
+bool NotAnEdge(const ImageGeometry& geo, const DepthImage& img, const StoredPoint& q, float max_diff, float rad) {
+  const int col = q.pixel % geo.width;
+  const int row = q.pixel / geo.width;
+  const int hw = std::max(1, geo.HalfWindow(rad, geo.hres));
+  const int vw = std::max(1, geo.HalfWindow(rad, geo.vres));
+  return !geo.ForWindow(col, row, hw, vw, [&](int i) {
+    const auto ui = static_cast<std::size_t>(i);
+    if (img.all_min[ui] >= q.range_m - max_diff && img.all_max[ui] <= q.range_m + max_diff) return false;
+    for (std::int32_t k = img.head[ui]; k >= 0; k = img.points[static_cast<std::size_t>(k)].next) {
+      const StoredPoint& r = img.points[static_cast<std::size_t>(k)];
+      if (r.frame == q.frame && std::fabs(r.range_m - q.range_m) > max_diff) return true;
+    }
+    return false;
+  });
+}
+
+// Test 1 against one image: p occludes its static background.
+// `free`: the image is closed and free space counts as background at geo.free_range.
+bool OccludesStatic(const ImageGeometry& geo, const DepthImage& img, const Pixel& px, const DetectorOptions& o,
+                    bool free) {
+  const auto background = [&](std::size_t i, float& lo, float& hi) {
+    if (img.static_min[i] != kInf) {
+      lo = std::min(lo, img.static_min[i]);
+      hi = std::max(hi, img.static_max[i]);
+    } else if (free && img.count[i] == 0 && geo.in_view[i] != 0) {
+      lo = std::min(lo, geo.free_range);
+      hi = std::max(hi, geo.free_range);
+    }
+  };
+  float smin = kInf;
+  float smax = -kInf;
+  background(static_cast<std::size_t>(px.row * geo.width + px.col), smin, smax);
+  if (smin == kInf) {
+    if (!o.neighbour_fallback) return false;
+    geo.ForWindow(px.col, px.row, 1, 1, [&](int i) {
+      background(static_cast<std::size_t>(i), smin, smax);
+      return false;
+    });
+    if (smin == kInf) return false;
+  }
+  const float d = px.range_m;
+  const float margin = static_cast<float>(o.enter_max_m + o.k_depth_per_m * d);
+  if (d + margin < smin) return true;
+  return smin < d - static_cast<float>(o.enter_min_m) && smax > d + margin;
+}
+
+// Tests 2 and 3 against the newest image: the chain length of p (0: no link) and its rate.
+int ChainLink(const ImageGeometry& geo, const DepthImage& img, const Pixel& px, double t_p_s, const ChainParams& c,
+              Chain dir, float& rate_out) {
+  const auto idx = static_cast<std::size_t>(px.row * geo.width + px.col);
+  if (img.count[idx] == 0) return 0;
+  const float d = px.range_m;
+  const float dt_newest = static_cast<float>(t_p_s - img.open_s) - img.newest_rel_s;
+  if (!(dt_newest > 0.0F)) return 0;
+  const float m0 = std::min(c.occ_depth, c.v_min * dt_newest);
+  if (dir == Chain::kAway ? !(d > img.all_max[idx] + m0) : !(d < img.all_min[idx] - m0)) return 0;
+  if (ConsistentWithStatic(geo, img, px, c.cons_depth, c.cons_rad, c.cons_dis)) return 0;
+  const int hw = geo.HalfWindow(c.occ_rad, geo.hres);
+  const int vw = geo.HalfWindow(c.occ_rad, geo.vres);
+  const float t_rel = static_cast<float>(t_p_s - img.open_s);
+  int best = 0;
+  float best_rate = 0.0F;
+  geo.ForWindow(px.col, px.row, hw, vw, [&](int i) {
+    for (std::int32_t k = img.head[static_cast<std::size_t>(i)]; k >= 0;
+         k = img.points[static_cast<std::size_t>(k)].next) {
+      const StoredPoint& q = img.points[static_cast<std::size_t>(k)];
+      const float dt = t_rel - q.t_rel_s;
+      if (!(dt > 0.0F)) continue;
+      const float m = std::min(c.occ_depth, c.v_min * dt);
+      const float gap = dir == Chain::kAway ? d - q.range_m : q.range_m - d;
+      if (!(gap > m)) continue;
+      const float rate = gap / dt;
+      const int q_chain = dir == Chain::kAway ? q.chain2 : q.chain3;
+      const float q_rate = dir == Chain::kAway ? q.rate2_mps : q.rate3_mps;
+      if (q_chain > 0 && std::fabs(rate - q_rate) > c.acc * dt) continue;
+      if (q_chain + 1 <= best) continue;
+      if (!NotAnEdge(geo, img, q, c.edge_depth, c.edge_rad)) continue;
+      best = q_chain + 1;
+      best_rate = rate;
+    }
+    return false;
+  });
+  rate_out = best_rate;
+  return std::min(best, 255);
+}
+
+}  // namespace
+
+MovingPointDetector::MovingPointDetector(const DetectorOptions& options) : options_(options) {
+  options_.Validate().ThrowIfError("detector options");
+  impl_ = std::make_unique<Impl>();
+  ImageGeometry& g = impl_->geo;
+  g.width = options_.ImageWidth();
+  g.height = options_.ImageHeight();
+  g.wrap = options_.FullCircle();
+  g.az_min = static_cast<float>(options_.az_min_deg * kDeg);
+  g.el_min = static_cast<float>(options_.el_min_deg * kDeg);
+  g.hres = static_cast<float>(options_.hor_res_rad);
+  g.vres = static_cast<float>(options_.ver_res_rad);
+  g.inv_hres = 1.0F / g.hres;
+  g.inv_vres = 1.0F / g.vres;
+  g.max_window = options_.max_window_px;
+  const auto pixels = static_cast<std::size_t>(g.width) * static_cast<std::size_t>(g.height);
+  g.free_range = static_cast<float>(options_.free_space_range_m);
+  g.in_view.assign(pixels, 0);
+  if (g.free_range > 0.0F) {
+    // A pixel is in view when all four corners are (so a partly covered pixel never counts).
+    const double th = std::tan(0.5 * options_.free_hfov_deg * kDeg);
+    const double tv = std::tan(0.5 * options_.free_vfov_deg * kDeg);
+    const auto corner_in_view = [&](double az, double el) {
+      if (!options_.free_space_pinhole) return el >= options_.free_el_min_deg * kDeg && el <= options_.free_el_max_deg * kDeg;
+      const Eigen::Vector3d d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
+      return d.x() > 0.0 && std::fabs(d.y()) <= th * d.x() && std::fabs(d.z()) <= tv * d.x();
+    };
+    for (int r = 0; r < g.height; ++r) {
+      for (int c = 0; c < g.width; ++c) {
+        bool in = true;
+        for (int k = 0; k < 4 && in; ++k) {
+          const double az = g.az_min + (c + (k & 1)) * static_cast<double>(g.hres);
+          const double el = g.el_min + (r + (k >> 1)) * static_cast<double>(g.vres);
+          in = corner_in_view(az, el);
+        }
+        g.in_view[static_cast<std::size_t>(r * g.width + c)] = in ? 1 : 0;
+      }
+    }
+  }
+  impl_->images.resize(static_cast<std::size_t>(options_.max_depth_images));
+  for (DepthImage& img : impl_->images) {
+    img.Allocate(pixels, static_cast<std::size_t>(options_.max_points_per_image));
+  }
+  const DetectorOptions& o = options_;
+  auto f = [](double v) { return static_cast<float>(v); };
+  impl_->away = {f(o.v_min2_mps),      f(o.acc2_mps2),         f(o.occ_depth2_m),
+                 f(o.occ_rad2),        f(o.map_cons_depth2_m), f(o.map_cons_rad2),
+                 f(o.map_cons_dis2_m), f(o.depth_cons_max2_m), f(o.depth_cons_rad2),
+                 o.occluded_times2};
+  impl_->towards = {f(o.v_min3_mps),      f(o.acc3_mps2),         f(o.occ_depth3_m),
+                    f(o.occ_rad3),        f(o.map_cons_depth3_m), f(o.map_cons_rad3),
+                    f(o.map_cons_dis3_m), f(o.depth_cons_max3_m), f(o.depth_cons_rad3),
+                    o.occluded_times3};
+  impl_->frame_out.Configure(options_);
+}
+
+MovingPointDetector::~MovingPointDetector() = default;
+MovingPointDetector::MovingPointDetector(MovingPointDetector&&) noexcept = default;
+MovingPointDetector& MovingPointDetector::operator=(MovingPointDetector&&) noexcept = default;
+
+int MovingPointDetector::ImagesInUse() const {
+  int n = 0;
+  for (const DepthImage& img : impl_->images) n += img.in_use ? 1 : 0;
+  return n;
+}
+
+std::size_t MovingPointDetector::MemoryBytes() const {
+  std::size_t bytes = sizeof(*this) + sizeof(Impl);
+  for (const DepthImage& img : impl_->images) bytes += img.Bytes();
+  for (const PendingFrame& f : impl_->pending) bytes += f.points.capacity() * sizeof(PendingPoint);
+  for (const PendingFrame& f : impl_->spare) bytes += f.points.capacity() * sizeof(PendingPoint);
+  bytes += impl_->p_W.capacity() * sizeof(Eigen::Vector3f) + impl_->valid.capacity() + impl_->event.capacity();
+  bytes += impl_->frame_out.MemoryBytes() + impl_->geo.in_view.capacity();
+  return bytes;
+}
+
+Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::vector<Point>& points_S,
+                                   FrameLabels& labels) {
+  labels.point_out.clear();
+  labels.frame_out.clear();
+  labels.test.clear();
+  Impl& m = *impl_;
+  if (!std::isfinite(stamp_s)) return Status::Invalid("frame stamp is not finite");
+  if (!(stamp_s > m.last_stamp_s)) {
+    return Status::Invalid("frame stamp " + FormatFieldValue(stamp_s) + " s is not after the previous frame's " +
+                           FormatFieldValue(m.last_stamp_s) + " s (time went backwards or repeated)");
+  }
+  if (!T_WS.AllFinite() || T_WS.p.cwiseAbs().maxCoeff() > kMaxAbsCoordinateM) {
+    return Status::Invalid("sensor pose at " + FormatFieldValue(stamp_s) + " s is not finite or farther than 1e5 m");
+  }
+  m.last_stamp_s = stamp_s;
+  ++stats_.frames;
+  const std::uint32_t serial = m.serial++;
+
+  // 1. Frames older than the buffer delay enter the depth images, with their final labels.
+  while (!m.pending.empty() && m.pending.front().stamp_s <= stamp_s - options_.buffer_delay_s + 1e-9) {
+    PendingFrame& f = m.pending.front();
+    const int n_img = static_cast<int>(m.images.size());
+    DepthImage* img = m.newest >= 0 ? &m.images[static_cast<std::size_t>(m.newest)] : nullptr;
+    if (img == nullptr || f.stamp_s - img->open_s >= options_.depth_image_dur_s - 1e-6) {
+      m.newest = (m.newest + 1) % n_img;
+      img = &m.images[static_cast<std::size_t>(m.newest)];
+      img->Open(f.stamp_s, f.T_WS);
+    }
+    const auto max_pix = static_cast<std::uint8_t>(options_.max_pixel_points);
+    const std::size_t capacity = static_cast<std::size_t>(options_.max_points_per_image);
+    const float base_rel = static_cast<float>(f.stamp_s - img->open_s);
+    for (const PendingPoint& p : f.points) {
+      const Pixel px = m.geo.Project(img->R_IW * p.p_W + img->t_IW);
+      if (!px.ok) continue;
+      const auto idx = static_cast<std::size_t>(px.row * m.geo.width + px.col);
+      if (img->count[idx] >= max_pix || img->points.size() >= capacity) {
+        ++stats_.dropped_points;
+        continue;
+      }
+      StoredPoint s;
+      s.range_m = px.range_m;
+      s.t_rel_s = base_rel + p.dt_s;
+      s.rate2_mps = p.rate2_mps;
+      s.rate3_mps = p.rate3_mps;
+      s.next = img->head[idx];
+      s.pixel = static_cast<std::int32_t>(idx);
+      s.frame = f.serial;
+      s.is_static = p.is_static;
+      s.chain2 = p.chain2;
+      s.chain3 = p.chain3;
+      img->head[idx] = static_cast<std::int32_t>(img->points.size());
+      img->points.push_back(s);
+      ++img->count[idx];
+      img->newest_rel_s = std::max(img->newest_rel_s, s.t_rel_s);
+      img->all_min[idx] = std::min(img->all_min[idx], s.range_m);
+      img->all_max[idx] = std::max(img->all_max[idx], s.range_m);
+      if (s.is_static != 0) {
+        img->static_min[idx] = std::min(img->static_min[idx], s.range_m);
+        img->static_max[idx] = std::max(img->static_max[idx], s.range_m);
+      }
+    }
+    m.spare.push_back(std::move(f));
+    m.pending.pop_front();
+  }
+
+  const std::size_t n = points_S.size();
+  stats_.points += n;
+  if (n == 0) ++stats_.empty_frames;
+  labels.point_out.assign(n, PointLabel::kStatic);
+  labels.test.assign(n, 0);
+
+  // The frame's record for the buffer.
+  PendingFrame rec;
+  if (!m.spare.empty()) {
+    rec = std::move(m.spare.back());
+    m.spare.pop_back();
+  }
+  rec.stamp_s = stamp_s;
+  rec.serial = serial;
+  rec.T_WS = T_WS;
+  rec.points.clear();
+
+  // 2. The three tests, against the images as they were before this frame.
+  m.p_W.resize(n);
+  m.valid.assign(n, 0);
+  const Eigen::Matrix3f R_WS = T_WS.R().cast<float>();
+  const Eigen::Vector3f t_WS = T_WS.p.cast<float>();
+  const int n_img = static_cast<int>(m.images.size());
+  // T_IS per image in use, newest first.
+  struct View {
+    const DepthImage* img;
+    Eigen::Matrix3f R_IS;
+    Eigen::Vector3f t_IS;
+  };
+  View views[64];
+  int n_views = 0;
+  for (int age = 0; age < n_img; ++age) {
+    const DepthImage* img = m.Image(age);
+    if (img == nullptr) break;
+    views[n_views++] = {img, img->R_IW * R_WS, img->R_IW * t_WS + img->t_IW};
+  }
+  const float min_r = static_cast<float>(options_.min_range_m);
+  const float max_r = static_cast<float>(options_.max_range_m);
+  const int thr1 = options_.occluded_map_thr1;
+  const bool free_space = m.geo.free_range > 0.0F;
+  for (std::size_t i = 0; i < n; ++i) {
+    const Point& pt = points_S[i];
+    const Eigen::Vector3f p_S(pt.x, pt.y, pt.z);
+    if (!p_S.allFinite() || !std::isfinite(pt.dt_s)) {
+      ++stats_.skipped_points;
+      continue;
+    }
+    const float r = p_S.norm();
+    if (r < min_r || r > max_r) {
+      ++stats_.out_of_range;
+      continue;
+    }
+    m.valid[i] = 1;
+    m.p_W[i] = R_WS * p_S + t_WS;
+    const double t_p = stamp_s + std::max(0.0F, pt.dt_s);
+    PendingPoint pp;
+    pp.p_W = m.p_W[i];
+    pp.dt_s = std::max(0.0F, pt.dt_s);
+    int fired = 0;
+    bool suspect = false;
+    if (n_views > 0) {
+      // Test 1, newest image first; stop once the votes are reached or out of reach.
+      const Pixel newest_px = m.geo.Project(views[0].R_IS * p_S + views[0].t_IS);
+      int votes = 0;
+      for (int k = 0; k < n_views && votes + (n_views - k) >= thr1; ++k) {
+        const View& v = views[k];
+        const Pixel px = k == 0 ? newest_px : m.geo.Project(v.R_IS * p_S + v.t_IS);
+        if (!px.ok) continue;
+        const bool occludes = OccludesStatic(m.geo, *v.img, px, options_, free_space && k > 0);
+        suspect = suspect || occludes;
+        if (occludes &&
+            !ConsistentWithStatic(m.geo, *v.img, px, static_cast<float>(options_.map_cons_depth1_m),
+                                  static_cast<float>(options_.map_cons_rad1),
+                                  static_cast<float>(options_.map_cons_dis1_m)) &&
+            ++votes >= thr1) {
+          fired = 1;
+          break;
+        }
+      }
+      // Tests 2 and 3 chain through every point, so they run even when test 1 fired.
+      if (newest_px.ok) {
+        float rate = 0.0F;
+        const int c2 = ChainLink(m.geo, *views[0].img, newest_px, t_p, m.away, Chain::kAway, rate);
+        if (c2 > 0) {
+          pp.chain2 = static_cast<std::uint8_t>(c2);
+          pp.rate2_mps = rate;
+          if (fired == 0 && c2 >= m.away.times) fired = 2;
+        } else {
+          const int c3 = ChainLink(m.geo, *views[0].img, newest_px, t_p, m.towards, Chain::kTowards, rate);
+          if (c3 > 0) {
+            pp.chain3 = static_cast<std::uint8_t>(c3);
+            pp.rate3_mps = rate;
+            if (fired == 0 && c3 >= m.towards.times) fired = 3;
+          }
+        }
+      }
+    }
+    pp.suspect = (suspect && options_.hold_suspects) ? 1 : 0;
+    if (fired != 0) {
+      labels.point_out[i] = PointLabel::kDynamic;
+      labels.test[i] = static_cast<std::uint8_t>(fired);
+      (fired == 1 ? stats_.fired1 : fired == 2 ? stats_.fired2 : stats_.fired3) += 1;
+    }
+    rec.points.push_back(pp);
+  }
+
+  // 3. Frame-out: whole objects from the event points.
+  if (options_.frame_out) {
+    m.event.assign(n, 0);
+    for (std::size_t i = 0; i < n; ++i) m.event[i] = labels.point_out[i] == PointLabel::kDynamic ? 1 : 0;
+    m.frame_out.Run(m.p_W, m.valid, m.event, serial, labels.frame_out, stats_);
+  } else {
+    labels.frame_out = labels.point_out;
+  }
+
+  // 4. The frame waits for the buffer delay with its final labels.
+  std::size_t j = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (m.valid[i] == 0) continue;
+    PendingPoint& pp = rec.points[j++];
+    pp.is_static = (labels.frame_out[i] == PointLabel::kDynamic || pp.suspect != 0) ? 0 : 1;
+  }
+  m.pending.push_back(std::move(rec));
+  return Status::Ok();
+}
+
+}  // namespace dynfly::detect

@@ -1,0 +1,265 @@
+// Moving-point detection after M-detector (spec 20 section 1; Wu et al., Nat. Commun. 2024).
+//
+// Problem: label every point of a frame static or dynamic from the past alone (no future
+// frames, no prior map). Input per frame: points in the sensor frame S at the frame stamp
+// (de-skewed), the sensor pose T_WS at the stamp, the stamp.
+//
+// State: a ring of `max_depth_images` spherical depth images. An image covers
+// `depth_image_dur_s` of frames and has ONE viewpoint, the pose of the frame that opened it;
+// every point stored in it and every query against it is projected into that viewpoint:
+//   r = |p|, azimuth = atan2(y, x), elevation = atan2(z, sqrt(x^2 + y^2)),
+//   column = floor((azimuth - az_min) / hor_res), row = floor((elevation - el_min) / ver_res),
+// the image sized from the configured field of view and resolutions. With a full 360 degree
+// azimuth range the columns wrap (the +-pi seam is an ordinary neighbour boundary). Per pixel:
+// a linked list of at most `max_pixel_points` points and the min and max range over all its
+// points and over its static points. A frame enters the images only `buffer_delay_s` after
+// its stamp, carrying its final (frame-out) labels, so a point is never tested against its own
+// frame and the static map holds only what the detector finally kept static.
+//
+// Tests, per point p at range d (in each image's viewpoint):
+//  1. Occlusion of static background (motion across the beam). For each image, newest
+//     first: p occludes the image if d + margin < static min of its pixel (margin =
+//     enter_max_m + k_depth_per_m * d), or the pixel has static points nearer than
+//     d - enter_min_m and farther than d + margin; an empty pixel uses its 3x3 neighbourhood.
+//     The image votes if p occludes it and is not consistent with its static map (a static
+//     point within the angular window max(cons_dis / d, cons_rad) and within cons_depth in
+//     range). Dynamic with at least occluded_map_thr1 votes.
+//  2. Moving away (recursive "occluded by"), newest image only: d is beyond the max range of
+//     its pixel by more than m = min(occ_depth2_m, v_min2 * dt); p is inconsistent with the
+//     static map; an occluder q within occ_hor2/occ_ver2 has range < d - m and is not an edge
+//     of its own frame (no same-frame neighbour differs in range by more than
+//     depth_cons_max2_m). Its range rate v = (d - r_q) / dt must agree with q's own rate
+//     within acc2 * dt when q is itself a link; p's chain length is q's plus one (the chain is
+//     stored on the points, so the recursion over older images costs O(1) per link). Dynamic
+//     after occluded_times2 links.
+//  3. Moving towards: the mirror image of 2 (p in front of the min range of its pixel and of
+//     an occluded q), acc3.
+// Test 1 compares with static points only; tests 2 and 3 chain through any points.
+//
+// Frame-out (what the paper uses): the frame's event points (point-out dynamic) are put into
+// a hashed voxel set (voxel_m); connected components within cluster_extend voxels; components
+// with fewer than cluster_min_voxels voxels, or line-like (one voxel thick in two axes and at
+// least three long in the third), are dropped. Each component takes every frame point inside
+// its bounding box; a ground plane is fitted (RANSAC, deterministic) to the points of the
+// box's non-event voxels (normal within ground_max_tilt_deg of up, inliers within
+// ground_dist_m); the component grows into neighbouring voxels of the box grown by one voxel
+// that hold more than 2 points and are not ground-like; points within ground_dist_m of the
+// plane return to static; only the largest connected part is kept; it is dropped unless
+// event points / its points >= trust_ratio.
+//
+// Cost per frame of n points: O(n * max_depth_images) projections and O(1) pixel reads for
+// the tests (windowed searches only for the few candidates that pass the cheap checks), O(n)
+// insertion, O(n * clusters) frame-out. Memory: max_depth_images * (pixels * 21 bytes +
+// max_points_per_image * 32 bytes) plus the buffered frames, fixed at construction.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "dynfly/core/geometry.hpp"
+#include "dynfly/core/options.hpp"
+#include "dynfly/core/point_cloud.hpp"
+
+namespace dynfly::detect {
+
+// Every threshold of the detector. The in-class defaults are the Mid-360 preset: the
+// reference code's Mid-360/Avia configuration where it has the value, our measurement where
+// noted. Angles in radians unless the name says deg.
+struct DetectorOptions {
+  // Depth images.
+  int max_depth_images = 5;            // ring length; reference Mid-360 config
+  double depth_image_dur_s = 0.4;      // frames per image span this; reference Mid-360 config
+  double buffer_delay_s = 0.1;         // frames enter the images this late; reference
+  double hor_res_rad = 0.015;          // pixel width; 2x the simulated Mid-360's point spacing over 0.4 s (docs/detect.md)
+  double ver_res_rad = 0.015;          // pixel height; same derivation
+  double az_min_deg = -180.0;          // depth-image field of view (full circle: columns wrap)
+  double az_max_deg = 180.0;
+  double el_min_deg = -9.0;            // Mid-360 -7..52 plus 2 degrees of margin
+  double el_max_deg = 54.0;
+  int max_pixel_points = 20;           // reference Mid-360 config
+  int max_points_per_image = 120000;   // pool size per image (memory bound); 1.5x a 0.4 s Mid-360 image
+  double min_range_m = 0.3;            // closer points (the vehicle) are left static and not stored; reference blind_dis class
+  double max_range_m = 60.0;           // farther points are left static and not stored; our choice
+  // Free space (our addition; the reference has none): a sensor that returns nothing within
+  // its range along a ray has seen free space there. A pixel of a closed depth image that lies
+  // inside the sensor's field of view and holds no point then counts, for test 1, as static
+  // background at free_space_range_m, so an object against the sky is still found.
+  double free_space_range_m = 0.0;     // 0: off; presets: the simulated sensor's max range
+  bool free_space_pinhole = false;     // field of view: pinhole (hfov x vfov about x) or spherical (el range, all azimuths)
+  double free_hfov_deg = 0.0;          // pinhole: full horizontal field of view
+  double free_vfov_deg = 0.0;          // pinhole: full vertical field of view
+  double free_el_min_deg = -7.0;       // spherical: sensor elevation range (Mid-360)
+  double free_el_max_deg = 52.0;
+  // Test 1: occlusion of static background.
+  double enter_max_m = 0.5;            // p must lie this far in front of the static points; reference enter_max_thr1
+  double enter_min_m = 2.0;            // or static points this much nearer (p seen through a gap); reference enter_min_thr1
+  double k_depth_per_m = 0.0;          // margin growth with range [m per m]; 0 for LiDARs; depth camera noise (preset)
+  bool hold_suspects = false;          // a static-labelled point that occludes some image's static background stays out of the static map; ours (on for the depth camera)
+  int occluded_map_thr1 = 2;           // votes needed; reference
+  bool neighbour_fallback = true;      // empty pixel: use its 3x3 neighbourhood; reference
+  double map_cons_depth1_m = 0.5;      // static map consistency: range tolerance; reference map_cons_depth_thr1
+  double map_cons_rad1 = 0.01;         // minimum angular half window; reference map_cons_hor_thr1
+  double map_cons_dis1_m = 0.2;        // window half width as a metric size at the point's range; reference map_cons_hor_dis1
+  // Test 2: moving away along the beam.
+  double v_min2_mps = 0.5;             // reference v_min_thr2
+  double acc2_mps2 = 7.0;              // range-rate change allowed per second between links; reference acc_thr2
+  double occ_depth2_m = 0.15;          // margin cap; reference occ_depth_thr2
+  double occ_rad2 = 0.01;              // occluder search half window; reference occ_hor_thr2
+  double map_cons_depth2_m = 0.15;     // reference map_cons_depth_thr2
+  double map_cons_rad2 = 0.01;         // reference map_cons_hor_thr2
+  double map_cons_dis2_m = 0.2;        // reference map_cons_hor_dis2
+  double depth_cons_max2_m = 0.5;      // edge test: same-frame neighbour range difference; reference depth_cons_depth_max_thr2
+  double depth_cons_rad2 = 0.01;       // edge test half window; reference depth_cons_hor_thr2
+  int occluded_times2 = 3;             // links needed; reference occluded_times_thr2
+  // Test 3: moving towards the sensor.
+  double v_min3_mps = 0.5;             // reference v_min_thr3
+  double acc3_mps2 = 15.0;             // reference acc_thr3
+  double occ_depth3_m = 0.15;          // reference occ_depth_thr3
+  double occ_rad3 = 0.01;              // reference occ_hor_thr3
+  double map_cons_depth3_m = 0.15;     // reference map_cons_depth_thr3
+  double map_cons_rad3 = 0.01;         // reference map_cons_hor_thr3
+  double map_cons_dis3_m = 0.2;        // reference map_cons_hor_dis3
+  double depth_cons_max3_m = 0.5;      // reference depth_cons_depth_max_thr3
+  double depth_cons_rad3 = 0.01;       // reference depth_cons_hor_thr3
+  int occluded_times3 = 3;             // reference occluded_times_thr3
+  int max_window_px = 6;               // cap of every windowed search's half width in pixels; our choice (bounds the cost)
+  // Frame-out.
+  bool frame_out = true;               // cluster and grow (the paper's mode); false: point-out labels only
+  double voxel_m = 0.3;                // spec 20: 0.3 m
+  int cluster_extend = 1;              // voxels between connected voxels; reference cluster_extend_pixel class
+  int cluster_min_voxels = 3;          // smaller components are noise; our measurement
+  double box_margin_m = 0.05;          // box fill: margin around the event points' box; our choice
+  bool grow = true;                    // region growth into neighbouring non-ground voxels; spec 20
+  double ground_dist_m = 0.1;          // spec 20: plane inlier distance
+  double ground_max_tilt_deg = 30.0;   // spec 20: ground normal within this of world up
+  int ground_ransac_iterations = 40;   // our choice
+  double trust_ratio = 0.1;            // spec 20: 0.1 for Mid-360 (0.3 elsewhere)
+
+  // A preset per simulated sensor: "mid360" (the defaults), "depth_camera", "spinning_lidar".
+  // Throws dynfly::Error naming the preset if unknown.
+  static DetectorOptions Preset(const std::string& name);
+  static std::vector<std::string> PresetNames();
+  Status Validate() const;
+  // Image size in pixels from the field of view and resolutions.
+  int ImageWidth() const;
+  int ImageHeight() const;
+  bool FullCircle() const;
+
+  template <class Self, class V>
+  static void VisitFields(Self& s, V& v) {
+    v("max_depth_images", s.max_depth_images, "-", "depth images kept in the ring");
+    v("depth_image_dur_s", s.depth_image_dur_s, "s", "time span of the frames of one depth image");
+    v("buffer_delay_s", s.buffer_delay_s, "s", "a frame enters the depth images this long after its stamp");
+    v("hor_res_rad", s.hor_res_rad, "rad", "depth-image pixel width (azimuth)");
+    v("ver_res_rad", s.ver_res_rad, "rad", "depth-image pixel height (elevation)");
+    v("az_min_deg", s.az_min_deg, "deg", "depth-image azimuth range, lower end");
+    v("az_max_deg", s.az_max_deg, "deg", "depth-image azimuth range, upper end (a full circle wraps)");
+    v("el_min_deg", s.el_min_deg, "deg", "depth-image elevation range, lower end");
+    v("el_max_deg", s.el_max_deg, "deg", "depth-image elevation range, upper end");
+    v("max_pixel_points", s.max_pixel_points, "-", "points stored per pixel; more are dropped");
+    v("max_points_per_image", s.max_points_per_image, "-", "points stored per depth image; more are dropped");
+    v("min_range_m", s.min_range_m, "m", "closer points stay static and are not stored");
+    v("max_range_m", s.max_range_m, "m", "farther points stay static and are not stored");
+    v("free_space_range_m", s.free_space_range_m, "m", "empty in-view pixels are background at this range for test 1; 0: off");
+    v("free_space_pinhole", s.free_space_pinhole, "-", "the sensor's view is a pinhole (else spherical: an elevation band)");
+    v("free_hfov_deg", s.free_hfov_deg, "deg", "pinhole view: full horizontal field of view");
+    v("free_vfov_deg", s.free_vfov_deg, "deg", "pinhole view: full vertical field of view");
+    v("free_el_min_deg", s.free_el_min_deg, "deg", "spherical view: lowest elevation");
+    v("free_el_max_deg", s.free_el_max_deg, "deg", "spherical view: highest elevation");
+    v("enter_max_m", s.enter_max_m, "m", "test 1: distance in front of the static background to occlude it");
+    v("enter_min_m", s.enter_min_m, "m", "test 1: or static points this much nearer and others farther");
+    v("k_depth_per_m", s.k_depth_per_m, "m/m", "test 1: growth of the occlusion margin with range");
+    v("hold_suspects", s.hold_suspects, "-", "test 1: points occluding some image's background stay out of the static map");
+    v("occluded_map_thr1", s.occluded_map_thr1, "-", "test 1: depth images that must be occluded");
+    v("neighbour_fallback", s.neighbour_fallback, "-", "test 1: an empty pixel uses its 3x3 neighbourhood");
+    v("map_cons_depth1_m", s.map_cons_depth1_m, "m", "test 1: static-map consistency range tolerance");
+    v("map_cons_rad1", s.map_cons_rad1, "rad", "test 1: static-map consistency minimum half window");
+    v("map_cons_dis1_m", s.map_cons_dis1_m, "m", "test 1: static-map consistency half window as a size at the range");
+    v("v_min2_mps", s.v_min2_mps, "m/s", "test 2: slowest receding speed detected");
+    v("acc2_mps2", s.acc2_mps2, "m/s^2", "test 2: range-rate change allowed between links");
+    v("occ_depth2_m", s.occ_depth2_m, "m", "test 2: cap of the occlusion margin");
+    v("occ_rad2", s.occ_rad2, "rad", "test 2: occluder search half window");
+    v("map_cons_depth2_m", s.map_cons_depth2_m, "m", "test 2: static-map consistency range tolerance");
+    v("map_cons_rad2", s.map_cons_rad2, "rad", "test 2: static-map consistency minimum half window");
+    v("map_cons_dis2_m", s.map_cons_dis2_m, "m", "test 2: static-map consistency half window as a size");
+    v("depth_cons_max2_m", s.depth_cons_max2_m, "m", "test 2: an occluder with a same-frame neighbour this far off in range is an edge");
+    v("depth_cons_rad2", s.depth_cons_rad2, "rad", "test 2: edge test half window");
+    v("occluded_times2", s.occluded_times2, "-", "test 2: chain links needed");
+    v("v_min3_mps", s.v_min3_mps, "m/s", "test 3: slowest approaching speed detected");
+    v("acc3_mps2", s.acc3_mps2, "m/s^2", "test 3: range-rate change allowed between links");
+    v("occ_depth3_m", s.occ_depth3_m, "m", "test 3: cap of the occlusion margin");
+    v("occ_rad3", s.occ_rad3, "rad", "test 3: occluded-point search half window");
+    v("map_cons_depth3_m", s.map_cons_depth3_m, "m", "test 3: static-map consistency range tolerance");
+    v("map_cons_rad3", s.map_cons_rad3, "rad", "test 3: static-map consistency minimum half window");
+    v("map_cons_dis3_m", s.map_cons_dis3_m, "m", "test 3: static-map consistency half window as a size");
+    v("depth_cons_max3_m", s.depth_cons_max3_m, "m", "test 3: edge test range difference");
+    v("depth_cons_rad3", s.depth_cons_rad3, "rad", "test 3: edge test half window");
+    v("occluded_times3", s.occluded_times3, "-", "test 3: chain links needed");
+    v("max_window_px", s.max_window_px, "px", "cap of every windowed search's half width");
+    v("frame_out", s.frame_out, "-", "cluster and grow the event points into objects (the paper's mode)");
+    v("voxel_m", s.voxel_m, "m", "frame-out voxel size");
+    v("cluster_extend", s.cluster_extend, "voxels", "frame-out: voxels this close are connected");
+    v("cluster_min_voxels", s.cluster_min_voxels, "-", "frame-out: smaller components are dropped");
+    v("box_margin_m", s.box_margin_m, "m", "frame-out: margin of the box fill around the event points");
+    v("grow", s.grow, "-", "frame-out: grow into neighbouring voxels that are not ground-like");
+    v("ground_dist_m", s.ground_dist_m, "m", "frame-out: ground plane inlier distance");
+    v("ground_max_tilt_deg", s.ground_max_tilt_deg, "deg", "frame-out: ground normal within this of up");
+    v("ground_ransac_iterations", s.ground_ransac_iterations, "-", "frame-out: plane hypotheses per cluster");
+    v("trust_ratio", s.trust_ratio, "-", "frame-out: a cluster needs this fraction of event points");
+  }
+};
+
+// Labels of one frame, aligned with its points.
+struct FrameLabels {
+  std::vector<PointLabel> point_out;  // after the three tests
+  std::vector<PointLabel> frame_out;  // after clustering (equal to point_out when frame_out is off)
+  std::vector<std::uint8_t> test;     // which test fired per point: 0 none, 1, 2 or 3
+  // The labels the options select (frame_out or point_out).
+  const std::vector<PointLabel>& final_labels(bool frame_out_mode) const {
+    return frame_out_mode ? frame_out : point_out;
+  }
+};
+
+struct DetectorStats {
+  std::uint64_t frames = 0;
+  std::uint64_t empty_frames = 0;
+  std::uint64_t points = 0;
+  std::uint64_t skipped_points = 0;   // non-finite coordinates: labelled static, never stored
+  std::uint64_t out_of_range = 0;     // outside [min_range_m, max_range_m]
+  std::uint64_t dropped_points = 0;   // not stored: full pixel or full image
+  std::uint64_t fired1 = 0, fired2 = 0, fired3 = 0;
+  std::uint64_t clusters_kept = 0;
+  std::uint64_t clusters_dropped = 0;
+};
+
+class MovingPointDetector {
+ public:
+  // Throws dynfly::Error if the options do not validate.
+  explicit MovingPointDetector(const DetectorOptions& options = {});
+  ~MovingPointDetector();
+  MovingPointDetector(MovingPointDetector&&) noexcept;
+  MovingPointDetector& operator=(MovingPointDetector&&) noexcept;
+
+  // Labels one frame: points in S at stamp_s, T_WS the sensor pose then. Refused (state left
+  // as it was, labels cleared) when the stamp is not after the previous frame's or the pose is
+  // not finite. Non-finite points are labelled static and counted (stats().skipped_points);
+  // an empty frame is counted and yields empty labels.
+  Status Detect(double stamp_s, const Pose& T_WS, const std::vector<Point>& points_S, FrameLabels& labels);
+
+  const DetectorOptions& options() const { return options_; }
+  const DetectorStats& stats() const { return stats_; }
+  // Bytes held by the depth images, the buffered frames and the scratch buffers.
+  std::size_t MemoryBytes() const;
+  // Depth images holding points (for tests).
+  int ImagesInUse() const;
+
+ private:
+  struct Impl;
+  DetectorOptions options_;
+  DetectorStats stats_;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace dynfly::detect
