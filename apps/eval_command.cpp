@@ -88,6 +88,8 @@ nlohmann::ordered_json ToJson(const bench::DetectEvalResult& r) {
   j["detection_delay_s"] = r.detection_delay_s;
   j["detection_delay_frames"] = r.detection_delay_frames;
   j["detection_delay_max_s"] = r.detection_delay_max_s;
+  j["detection_delay_visible_s"] = r.detection_delay_visible_s;
+  j["detection_delay_visible_frames"] = r.detection_delay_visible_frames;
   j["objects"] = r.objects;
   j["objects_detected"] = r.objects_detected;
   j["memory_mb"] = r.memory_mb;
@@ -113,8 +115,10 @@ void RunEvalDetect(const EvalDetectArgs& args) {
   std::printf("    %-12s %7.3f %9.3f %8.3f\n", "point-out", r.point_out.iou, r.point_out.precision, r.point_out.recall);
   std::printf("    %-12s %7.3f %9.3f %8.3f\n", "frame-out", r.frame_out.iou, r.frame_out.precision, r.frame_out.recall);
   std::printf("  false positives   %.4f %% of static points\n", 100.0 * r.false_positive_rate);
-  std::printf("  detection delay   mean %.3f s (%.2f frames), max %.3f s\n", r.detection_delay_s,
-              r.detection_delay_frames, r.detection_delay_max_s);
+  std::printf("  detection delay   mean %.3f s (%.2f frames), max %.3f s from the first returned point\n",
+              r.detection_delay_s, r.detection_delay_frames, r.detection_delay_max_s);
+  std::printf("                    mean %.3f s (%.2f frames) from the first frame with %d returns\n",
+              r.detection_delay_visible_s, r.detection_delay_visible_frames, args.options.visible_points);
   std::printf("  time              median %.3f ms/frame, p99 %.3f ms/frame, %.3f us/point\n", r.ms_per_frame_median,
               r.ms_per_frame_p99, r.us_per_point);
   std::printf("  memory            %.1f MB\n", r.memory_mb);
@@ -135,6 +139,10 @@ void AddEvalCommands(CLI::App& app) {
   cmd->add_option("--labels", args->options.labels, "Where the moving points come from: truth or detector")
       ->capture_default_str()
       ->check(CLI::IsMember({"truth", "detector"}));
+  cmd->add_option("--detector-preset", args->options.detector_preset,
+                  "With --labels detector: depth_camera, mid360, spinning_lidar, or auto (the sensor in sequence.json)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"auto", "depth_camera", "mid360", "spinning_lidar"}));
   cmd->add_option("--json", args->json_path, "Also write the scores as JSON to this file");
   cmd->callback([args] { RunEvalTrack(*args); });
 
@@ -155,6 +163,20 @@ void AddEvalCommands(CLI::App& app) {
   dcmd->add_option("--out", dargs->options.out_dir, "Write the predicted labels (NNNNNN.label) to this folder");
   dcmd->add_option("--json", dargs->json_path, "Also write the scores as JSON to this file");
   dcmd->callback([dargs] { RunEvalDetect(*dargs); });
+
+  auto preset = std::make_shared<std::string>("mid360");
+  CLI::App* ocmd = app.add_subcommand("detector-options", "Print every detector option of a preset: key, value, unit, meaning");
+  ocmd->add_option("preset", *preset, "depth_camera, mid360 or spinning_lidar")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"depth_camera", "mid360", "spinning_lidar"}));
+  ocmd->callback([preset] {
+    const detect::DetectorOptions o = detect::DetectorOptions::Preset(*preset);
+    std::printf("detector preset %s: depth images %d x %d px, %d of them\n", preset->c_str(), o.ImageWidth(),
+                o.ImageHeight(), o.max_depth_images);
+    for (const FieldDoc& f : DocumentFields(o)) {
+      std::printf("  %-26s %-10s %-7s %s\n", f.key.c_str(), f.default_value.c_str(), f.unit.c_str(), f.description.c_str());
+    }
+  });
 }
 
 }  // namespace dynfly::apps

@@ -56,7 +56,8 @@ DetectEvalResult EvaluateDetection(const std::string& sequence_dir, const Detect
   std::uint64_t true_static = 0;
   std::vector<double> frame_ms;
   double total_s = 0.0;
-  std::map<std::uint32_t, double> first_seen, first_detected;
+  std::map<std::uint32_t, double> first_seen, first_detected, first_visible;
+  std::map<std::uint32_t, int> returns;
   detect::FrameLabels labels;
   std::vector<std::uint32_t> words;
   for (std::size_t f = 0; f < seq.size(); ++f) {
@@ -69,6 +70,7 @@ DetectEvalResult EvaluateDetection(const std::string& sequence_dir, const Detect
     total_s += s;
     res.points += frame.points.size();
     const std::vector<PointLabel>* sets[2] = {&labels.point_out, &labels.frame_out};
+    returns.clear();
     for (std::size_t k = 0; k < frame.points.size(); ++k) {
       const bool truth = io::IsMovingLabel(frame.labels[k]);
       res.moving_points += truth ? 1 : 0;
@@ -82,6 +84,7 @@ DetectEvalResult EvaluateDetection(const std::string& sequence_dir, const Detect
       if (truth) {
         const std::uint32_t id = io::LabelInstance(frame.labels[k]);
         first_seen.emplace(id, frame.stamp_s);
+        if (++returns[id] >= options.visible_points) first_visible.emplace(id, frame.stamp_s);
         if ((*sets[frame_mode ? 1 : 0])[k] == PointLabel::kDynamic) first_detected.emplace(id, frame.stamp_s);
       }
     }
@@ -110,10 +113,20 @@ DetectEvalResult EvaluateDetection(const std::string& sequence_dir, const Detect
     res.detection_delay_max_s = std::max(res.detection_delay_max_s, d);
   }
   res.objects_detected = first_detected.size();
+  double sum_visible = 0.0;
+  std::size_t n_visible = 0;
+  for (const auto& [id, t] : first_detected) {
+    const auto v = first_visible.find(id);
+    if (v == first_visible.end()) continue;
+    sum_visible += std::max(0.0, t - v->second);  // detected before it was fully visible: no delay
+    ++n_visible;
+  }
+  if (n_visible > 0) res.detection_delay_visible_s = sum_visible / static_cast<double>(n_visible);
   if (!first_detected.empty()) res.detection_delay_s = sum / static_cast<double>(first_detected.size());
   if (seq.size() > 1) {
     const double frame_dt = (seq.stamp_s(seq.size() - 1) - seq.stamp_s(0)) / static_cast<double>(seq.size() - 1);
     res.detection_delay_frames = frame_dt > 0.0 ? res.detection_delay_s / frame_dt : 0.0;
+    res.detection_delay_visible_frames = frame_dt > 0.0 ? res.detection_delay_visible_s / frame_dt : 0.0;
   }
   res.memory_mb = static_cast<double>(detector.MemoryBytes()) / 1e6;
   res.stats = detector.stats();

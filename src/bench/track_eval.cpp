@@ -5,7 +5,9 @@
 #include <cstdio>
 #include <set>
 
+#include "dynfly/bench/detect_eval.hpp"
 #include "dynfly/core/time.hpp"
+#include <memory>
 #include "dynfly/io/sequence.hpp"
 
 namespace dynfly::bench {
@@ -48,12 +50,19 @@ double Quantile(std::vector<double> values, double q) {
 }
 
 TrackEvalResult EvaluateTracking(const std::string& sequence_dir, const TrackEvalOptions& options) {
-  if (options.labels != "truth") {
-    throw Error("eval-track: --labels " + options.labels +
-                ": only 'truth' is available; the detector comes with the detect module (issue 3)");
+  if (options.labels != "truth" && options.labels != "detector") {
+    throw Error("eval-track: labels must be truth or detector, got '" + options.labels + "'");
   }
+  const bool use_detector = options.labels == "detector";
   const io::SequenceReader seq(sequence_dir);
   if (!seq.has_labels()) throw Error("sequence " + sequence_dir + ": no labels/ folder to take the moving points from");
+  std::unique_ptr<detect::MovingPointDetector> detector;
+  detect::FrameLabels detected;
+  if (use_detector) {
+    const std::string preset =
+        options.detector_preset == "auto" ? PresetOfSequence(sequence_dir) : options.detector_preset;
+    detector = std::make_unique<detect::MovingPointDetector>(detect::DetectorOptions::Preset(preset));
+  }
   if (seq.objects().empty()) throw Error("sequence " + sequence_dir + ": no objects.csv to score against");
   const std::size_t frames = seq.size();
 
@@ -84,11 +93,17 @@ TrackEvalResult EvaluateTracking(const std::string& sequence_dir, const TrackEva
     const io::SequenceFrame frame = seq.Read(f);
     points.clear();
     std::map<std::uint32_t, int> returns;
+    if (use_detector) {
+      detector->Detect(frame.stamp_s, frame.T_WS, frame.points, detected)
+          .ThrowIfError("eval-track: detector at frame " + std::to_string(f));
+    }
     for (std::size_t k = 0; k < frame.points.size(); ++k) {
-      if (!io::IsMovingLabel(frame.labels[k])) continue;
+      const bool truth_moving = io::IsMovingLabel(frame.labels[k]);
+      if (truth_moving) ++returns[io::LabelInstance(frame.labels[k])];
+      const bool moving = use_detector ? detected.frame_out[k] == PointLabel::kDynamic : truth_moving;
+      if (!moving) continue;
       const Eigen::Vector3d p_W = frame.T_WS * frame.points[k].xyz().cast<double>();
       points.push_back(p_W.cast<float>());
-      ++returns[io::LabelInstance(frame.labels[k])];
     }
     const SteadyTimer timer;
     tracker.Update(frame.stamp_s, points, &frame.T_WS.p).ThrowIfError("eval-track frame " + std::to_string(f));

@@ -334,7 +334,7 @@ Status DetectorOptions::Validate() const {
       NonNegative("depth_cons_rad3", depth_cons_rad3),
       InRange("occluded_times3", occluded_times3, 1, 255),
       InRange("max_window_px", max_window_px, 1, 64),
-      InRange("voxel_m", voxel_m, 0.01, 10.0),
+      InRange("voxel_m", voxel_m, 0.1, 10.0),  // keeps voxel keys within 21 bits a side (points within 1e5 m)
       InRange("cluster_extend", cluster_extend, 1, 3),
       InRange("cluster_min_voxels", cluster_min_voxels, 1, 1e6),
       InRange("box_margin_m", box_margin_m, 0.0, 10.0),

@@ -7,7 +7,8 @@
 // Detection delay: per object (instance of the moving truth labels), the time from the first
 // frame with one of its points to the first frame where one of its points is labelled moving
 // (by the selected labels); averaged over the objects that were detected, with the objects
-// never detected counted separately.
+// never detected counted separately; a second delay starts when the object first shows
+// visible_points returns.
 #pragma once
 
 #include <string>
@@ -22,6 +23,7 @@ struct DetectEvalOptions {
   std::string mode = "frame";   // frame | point: the labels written and scored as the headline
   std::string out_dir;          // write predicted labels here (NNNNNN.label) if not empty
   std::vector<std::string> overrides;  // "key=value" changes to the preset's fields
+  int visible_points = 20;             // the second delay starts at the first frame with this many returns
 };
 
 struct MovingScore {
@@ -45,6 +47,10 @@ struct DetectEvalResult {
   double detection_delay_s = 0.0;      // mean over detected objects
   double detection_delay_frames = 0.0;
   double detection_delay_max_s = 0.0;
+  // The same from the first frame where the object has at least visible_points returns (an
+  // object entering the view edge-on, or at the range limit, shows a handful of points first).
+  double detection_delay_visible_s = 0.0;
+  double detection_delay_visible_frames = 0.0;
   std::size_t objects = 0;             // objects with at least one returned point
   std::size_t objects_detected = 0;
   double memory_mb = 0.0;              // detector's MemoryBytes at the end

@@ -26,6 +26,7 @@ namespace dynfly::bench {
 
 struct TrackEvalOptions {
   std::string labels = "truth";          // truth | detector
+  std::string detector_preset = "auto";  // with labels = detector: a DetectorOptions preset, auto from sequence.json
   track::TrackerOptions tracker;
   int min_visible_points = 8;            // an object with fewer returns is not visible this frame
   int min_visible_frames = 5;            // an object visible fewer frames cannot be missed
@@ -57,7 +58,9 @@ struct TrackEvalResult {
   double ms_per_frame_p99 = 0.0;
 };
 
-// Throws dynfly::Error for an unreadable sequence or one without objects.csv or labels.
+// Throws dynfly::Error for an unreadable sequence or one without objects.csv (or, with truth
+// labels, without labels/). With detector labels the detector's frame-out labels select the
+// moving points; its time is not counted in ms_per_frame.
 TrackEvalResult EvaluateTracking(const std::string& sequence_dir, const TrackEvalOptions& options);
 
 // Order statistic of a sample (linear interpolation), q in [0, 1]; 0 for an empty sample.

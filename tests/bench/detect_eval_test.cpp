@@ -1,0 +1,158 @@
+// The detector's evaluation (dynfly eval-detect) on a real recording, the option setter of
+// --set, and docs/detect.md kept complete.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <unistd.h>
+
+#include "dynfly/bench/detect_eval.hpp"
+#include "dynfly/bench/track_eval.hpp"
+#include "dynfly/io/sequence.hpp"
+#include "dynfly/sim/recording.hpp"
+#include "dynfly/sim/scene.hpp"
+
+namespace dynfly::bench {
+namespace {
+
+namespace fs = std::filesystem;
+
+// A 3 s recording of paper_scene1 (depth camera), made once per test process and removed at exit.
+struct TempRecording {
+  std::string dir;
+  TempRecording() {
+    dir = (fs::temp_directory_path() / ("dynfly_detect_eval_" + std::to_string(::getpid()))).string();
+    sim::RecordOptions o;
+    o.out_dir = dir;
+    o.duration_s = 3.0;
+    sim::Record(sim::LoadScene("paper_scene1"), o);
+  }
+  ~TempRecording() {
+    std::error_code ec;
+    fs::remove_all(dir, ec);
+  }
+};
+
+const std::string& Recording() {
+  static const TempRecording recording;
+  return recording.dir;
+}
+
+TEST(ScoreTest, IouPrecisionRecallFromCounts) {
+  const MovingScore s = Score(6, 2, 4);
+  EXPECT_DOUBLE_EQ(s.iou, 6.0 / 12.0);
+  EXPECT_DOUBLE_EQ(s.precision, 6.0 / 8.0);
+  EXPECT_DOUBLE_EQ(s.recall, 6.0 / 10.0);
+  const MovingScore z = Score(0, 0, 0);
+  EXPECT_EQ(z.iou, 0.0);
+  EXPECT_EQ(z.precision, 0.0);
+}
+
+TEST(DetectEvalTest, FindsTheSpheresOfPaperScene1) {
+  DetectEvalOptions o;
+  o.out_dir = Recording() + "/predicted";
+  const DetectEvalResult r = EvaluateDetection(Recording(), o);
+  EXPECT_EQ(r.preset, "depth_camera");  // auto: from sequence.json
+  EXPECT_EQ(r.frames, 90u);
+  EXPECT_GT(r.moving_points, 1000u);
+  // Open space: the spheres are found once the detector has 0.3 s of history.
+  EXPECT_GT(r.frame_out.iou, 0.8);
+  EXPECT_GT(r.frame_out.precision, 0.98);
+  EXPECT_LT(r.false_positive_rate, 1e-3);
+  EXPECT_EQ(r.score.tp, r.frame_out.tp);
+  EXPECT_EQ(r.frame_out.tp + r.frame_out.fn, r.moving_points);
+  EXPECT_GE(r.objects_detected, 1u);
+  EXPECT_LE(r.objects_detected, r.objects);
+  EXPECT_GT(r.us_per_point, 0.0);
+  EXPECT_GT(r.memory_mb, 1.0);
+  EXPECT_LT(r.memory_mb, 200.0);
+  // The written labels: one word per point, only 9 and 251, and as many moving as TP + FP.
+  const io::SequenceReader seq(Recording());
+  std::uint64_t moving = 0;
+  for (std::size_t f = 0; f < seq.size(); ++f) {
+    const io::SequenceFrame frame = seq.Read(f);
+    const fs::path p = fs::path(o.out_dir) / io::FrameFileName(f, ".label");
+    ASSERT_EQ(fs::file_size(p), frame.points.size() * 4) << p;
+    std::ifstream in(p, std::ios::binary);
+    std::vector<std::uint32_t> words(frame.points.size());
+    in.read(reinterpret_cast<char*>(words.data()), static_cast<std::streamsize>(words.size() * 4));
+    for (std::uint32_t w : words) {
+      ASSERT_TRUE(w == kKittiMoving || w == kKittiStatic) << w;
+      moving += w == kKittiMoving ? 1 : 0;
+    }
+  }
+  EXPECT_EQ(moving, r.frame_out.tp + r.frame_out.fp);
+}
+
+TEST(DetectEvalTest, PointModeAndOverrides) {
+  DetectEvalOptions o;
+  o.mode = "point";
+  o.overrides = {"frame_out=false"};
+  const DetectEvalResult r = EvaluateDetection(Recording(), o);
+  EXPECT_EQ(r.score.tp, r.point_out.tp);
+  // Without frame-out the frame-out labels are the point-out labels.
+  EXPECT_EQ(r.frame_out.tp, r.point_out.tp);
+  EXPECT_EQ(r.frame_out.fp, r.point_out.fp);
+}
+
+TEST(DetectEvalTest, BadArgumentsAreRefused) {
+  DetectEvalOptions o;
+  o.mode = "pixel";
+  EXPECT_THROW(EvaluateDetection(Recording(), o), Error);
+  o = {};
+  o.preset = "radar";
+  EXPECT_THROW(EvaluateDetection(Recording(), o), Error);
+  o = {};
+  o.overrides = {"no_such_key=1"};
+  EXPECT_THROW(EvaluateDetection(Recording(), o), Error);
+  EXPECT_THROW(EvaluateDetection("/nonexistent/sequence", DetectEvalOptions{}), Error);
+}
+
+TEST(DetectEvalTest, TrackerRunsOnDetectorLabels) {
+  TrackEvalOptions o;
+  o.labels = "detector";
+  const TrackEvalResult r = EvaluateTracking(Recording(), o);
+  EXPECT_EQ(r.frames, 90u);
+  EXPECT_GE(r.tracks_confirmed, 1u);
+  EXPECT_GT(r.matched_fraction, 0.3);
+}
+
+TEST(SetFieldTest, SetsEachTypeAndNamesBadInput) {
+  detect::DetectorOptions o;
+  SetField(o, "voxel_m=0.25");
+  SetField(o, "max_depth_images=7");
+  SetField(o, "frame_out=false");
+  EXPECT_DOUBLE_EQ(o.voxel_m, 0.25);
+  EXPECT_EQ(o.max_depth_images, 7);
+  EXPECT_FALSE(o.frame_out);
+  const auto message = [&](const std::string& a) {
+    try {
+      SetField(o, a);
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_NE(message("voxel=1").find("unknown key 'voxel'"), std::string::npos);
+  EXPECT_NE(message("voxel_m=abc").find("voxel_m=abc"), std::string::npos);
+  EXPECT_NE(message("voxel_m=1x").find("not"), std::string::npos);
+  EXPECT_NE(message("max_depth_images=2.5").find("integer"), std::string::npos);
+  EXPECT_NE(message("frame_out=maybe").find("true or false"), std::string::npos);
+  EXPECT_NE(message("=3").find("KEY=VALUE"), std::string::npos);
+  EXPECT_NE(message("voxel_m=nan").find("finite"), std::string::npos);
+}
+
+TEST(DocsTest, EveryDetectorOptionIsDocumented) {
+  std::ifstream in(std::string(DYNFLY_SOURCE_DIR) + "/docs/detect.md");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  const std::string doc = ss.str();
+  ASSERT_FALSE(doc.empty()) << "docs/detect.md is missing";
+  for (const FieldDoc& f : DocumentFields<detect::DetectorOptions>()) {
+    EXPECT_NE(doc.find("`" + f.key + "`"), std::string::npos) << f.key << " is not in docs/detect.md";
+  }
+}
+
+}  // namespace
+}  // namespace dynfly::bench

@@ -1,0 +1,1 @@
+dynfly_add_test(detector_test SOURCES detector_test.cpp DEPS dynfly::detect)
