@@ -4,10 +4,11 @@
 //
 // Every frame is ray-cast in this file from analytic geometry (a ground plane z = 0, boxes,
 // spheres, vertical cylinders, each moving at constant velocity or oscillating), so each point
-// carries the id of the primitive it hit as truth. Two ray patterns: camera-like (a regular
-// azimuth x elevation grid over +-40 x +-30 degrees, 10 m range, the simulated camera's noise
-// 0.001 d^2) and LiDAR-like (360 degrees x [-15, 15] degrees, 40 m range, 2 cm noise). All
-// randomness comes from local, fixed-seed generators.
+// carries the id of the primitive it hit as truth. Three ray patterns: camera-like (the
+// simulated D435-class pinhole, 87 x 58 degrees, 10 m, noise 0.001 d^2), LiDAR-like (360 x
+// [-15, 15] degrees at 0.75 degrees, 40 m, 2 cm noise, swept in 0.1 s and de-skewed exactly) and
+// the simulated 32-line spinning unit. The summary rates of the behaviour tests are printed.
+// All randomness comes from local, fixed-seed generators.
 #include "dynfly/detect/detector.hpp"
 
 #include <gtest/gtest.h>
@@ -15,12 +16,12 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <functional>
 #include <limits>
 #include <numbers>
 #include <random>
 #include <string>
-#include <cstdio>
 #include <vector>
 
 #include "dynfly/core/geometry.hpp"
@@ -35,6 +36,25 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kNan = std::numeric_limits<double>::quiet_NaN();
 constexpr int kGround = 0;  // truth id of the ground plane; primitives have ids >= 1
 
+// An unoptimized ASan + UBSan build (Debug) runs the detector about 100 times slower than
+// Release. There the long full-resolution behaviour sequences, whose measured rates are the
+// assertions, are skipped; the code paths they take (the three presets, tests 1 to 3, free
+// space, frame-out with ground, the seam) also run there, on the shorter and coarser sequences
+// of the other tests. Optimized sanitizer builds (scripts/build.sh asan) run everything.
+#if defined(__SANITIZE_ADDRESS__)
+#define DYNFLY_DETECT_TEST_ASAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define DYNFLY_DETECT_TEST_ASAN 1
+#endif
+#endif
+#if defined(DYNFLY_DETECT_TEST_ASAN) && !defined(__OPTIMIZE__)
+constexpr bool kSlowBuild = true;
+#else
+constexpr bool kSlowBuild = false;
+#endif
+constexpr const char* kOptimizedOnly = "long behaviour sequence: skipped in an unoptimized sanitizer build";
+
 // ---------------------------------------------------------------------------------------------
 // Synthetic world
 
@@ -43,7 +63,7 @@ struct Primitive {
   enum class Kind { kBox, kSphere, kCylinder };
   Kind kind = Kind::kBox;
   int id = 1;
-  Eigen::Vector3d p0_W = Eigen::Vector3d::Zero();  // box center, sphere center, cylinder foot
+  Eigen::Vector3d p0_W = Eigen::Vector3d::Zero();    // box center, sphere center, cylinder foot
   Eigen::Vector3d half_m = Eigen::Vector3d::Zero();  // box half sizes
   double radius_m = 0.0;                             // sphere, cylinder
   double height_m = 0.0;                             // cylinder
@@ -51,7 +71,6 @@ struct Primitive {
   Eigen::Vector3d amp_W = Eigen::Vector3d::Zero();
   double omega_rad_s = 0.0;
 
-  bool Moving() const { return v_W.squaredNorm() > 0.0 || (amp_W.squaredNorm() > 0.0 && omega_rad_s != 0.0); }
   Eigen::Vector3d At(double t_s) const { return p0_W + v_W * t_s + amp_W * std::sin(omega_rad_s * t_s); }
 };
 
@@ -89,54 +108,70 @@ Primitive Cylinder(int id, const Eigen::Vector3d& foot, double radius_m, double 
 
 constexpr double kEps = 1e-9;
 
+// Plain vectors for the ray caster's inner loop (it must stay cheap in the unoptimized
+// sanitizer build, where Eigen expressions cost dozens of calls each).
+struct V3 {
+  double x = 0.0;
+  double y = 0.0;
+  double z = 0.0;
+};
+
+V3 ToV3(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
+
 // Ray parameter of the first hit along o + t d (|d| = 1), +inf if none. A ray starting inside
 // a primitive does not hit it.
-double HitBox(const Eigen::Vector3d& o, const Eigen::Vector3d& d, const Eigen::Vector3d& c,
-              const Eigen::Vector3d& half) {
+double HitBox(const V3& o, const V3& d, const V3& c, const V3& half) {
   double t0 = -kInf;
   double t1 = kInf;
+  const double os[3] = {o.x, o.y, o.z};
+  const double ds[3] = {d.x, d.y, d.z};
+  const double cs[3] = {c.x, c.y, c.z};
+  const double hs[3] = {half.x, half.y, half.z};
   for (int a = 0; a < 3; ++a) {
-    const double lo = c[a] - half[a];
-    const double hi = c[a] + half[a];
-    if (std::fabs(d[a]) < 1e-12) {
-      if (o[a] < lo || o[a] > hi) return kInf;
+    const double lo = cs[a] - hs[a];
+    const double hi = cs[a] + hs[a];
+    if (std::fabs(ds[a]) < 1e-12) {
+      if (os[a] < lo || os[a] > hi) return kInf;
       continue;
     }
-    const double ta = (lo - o[a]) / d[a];
-    const double tb = (hi - o[a]) / d[a];
+    const double ta = (lo - os[a]) / ds[a];
+    const double tb = (hi - os[a]) / ds[a];
     t0 = std::max(t0, std::min(ta, tb));
     t1 = std::min(t1, std::max(ta, tb));
   }
   return (t0 <= t1 && t0 > kEps) ? t0 : kInf;
 }
 
-double HitSphere(const Eigen::Vector3d& o, const Eigen::Vector3d& d, const Eigen::Vector3d& c, double r) {
-  const Eigen::Vector3d oc = o - c;
-  const double b = oc.dot(d);
-  const double disc = b * b - (oc.squaredNorm() - r * r);
+double HitSphere(const V3& o, const V3& d, const V3& c, double r) {
+  const double ox = o.x - c.x;
+  const double oy = o.y - c.y;
+  const double oz = o.z - c.z;
+  const double b = ox * d.x + oy * d.y + oz * d.z;
+  const double disc = b * b - (ox * ox + oy * oy + oz * oz - r * r);
   if (disc < 0.0) return kInf;
   const double t = -b - std::sqrt(disc);
   return t > kEps ? t : kInf;
 }
 
-double HitCylinder(const Eigen::Vector3d& o, const Eigen::Vector3d& d, const Eigen::Vector3d& foot, double r,
-                   double h) {
+double HitCylinder(const V3& o, const V3& d, const V3& foot, double r, double h) {
   double best = kInf;
-  const Eigen::Vector2d oxy = o.head<2>() - foot.head<2>();
-  const Eigen::Vector2d dxy = d.head<2>();
-  const double a = dxy.squaredNorm();
+  const double ox = o.x - foot.x;
+  const double oy = o.y - foot.y;
+  const double a = d.x * d.x + d.y * d.y;
   if (a > 1e-12) {
-    const double b = oxy.dot(dxy);
-    const double disc = b * b - a * (oxy.squaredNorm() - r * r);
+    const double b = ox * d.x + oy * d.y;
+    const double disc = b * b - a * (ox * ox + oy * oy - r * r);
     if (disc >= 0.0) {
       const double t = (-b - std::sqrt(disc)) / a;
-      const double z = o.z() + t * d.z();
-      if (t > kEps && z >= foot.z() && z <= foot.z() + h) best = t;
+      const double z = o.z + t * d.z;
+      if (t > kEps && z >= foot.z && z <= foot.z + h) best = t;
     }
   }
-  if (std::fabs(d.z()) > 1e-12) {  // top cap
-    const double t = (foot.z() + h - o.z()) / d.z();
-    if (t > kEps && (oxy + t * dxy).squaredNorm() <= r * r) best = std::min(best, t);
+  if (std::fabs(d.z) > 1e-12) {  // top cap
+    const double t = (foot.z + h - o.z) / d.z;
+    const double x = ox + t * d.x;
+    const double y = oy + t * d.y;
+    if (t > kEps && x * x + y * y <= r * r) best = std::min(best, t);
   }
   return best;
 }
@@ -145,12 +180,6 @@ struct Scene {
   bool ground = true;
   std::vector<Primitive> objects;
 
-  bool Moving(int id) const {
-    for (const Primitive& p : objects) {
-      if (p.id == id) return p.Moving();
-    }
-    return false;
-  }
   const Primitive& Object(int id) const {
     for (const Primitive& p : objects) {
       if (p.id == id) return p;
@@ -163,53 +192,56 @@ struct Scene {
 // and the sweep: a ray at azimuth az is captured sweep_s (az + pi) / 2 pi after the frame stamp
 // (0: a global shutter).
 struct Sensor {
-  std::vector<Eigen::Vector3d> dirs_S;
+  std::vector<V3> dirs_S;  // unit rays in S, ordered so that rays of equal capture time are adjacent
   double max_range_m = 10.0;
   double noise_a_m = 0.0;
   double noise_b_per_m = 0.0;
   double sweep_s = 0.0;
 };
 
+V3 Ray(double az_rad, double el_rad) {
+  return {std::cos(el_rad) * std::cos(az_rad), std::cos(el_rad) * std::sin(az_rad), std::sin(el_rad)};
+}
+
 // Rays at cell centres of a regular azimuth x elevation grid (so none lies on a pixel edge of
-// the equally regular depth images by construction).
-std::vector<Eigen::Vector3d> GridDirections(double az_min_deg, double az_max_deg, double az_step_deg,
-                                            double el_min_deg, double el_max_deg, double el_step_deg) {
+// the equally regular depth images by construction), column by column.
+std::vector<V3> GridDirections(double az_min_deg, double az_max_deg, double az_step_deg, double el_min_deg,
+                               double el_max_deg, double el_step_deg) {
   const int n_az = static_cast<int>(std::lround((az_max_deg - az_min_deg) / az_step_deg));
   const int n_el = static_cast<int>(std::lround((el_max_deg - el_min_deg) / el_step_deg));
-  std::vector<Eigen::Vector3d> dirs;
+  std::vector<V3> dirs;
   dirs.reserve(static_cast<std::size_t>(n_az) * static_cast<std::size_t>(n_el));
-  for (int e = 0; e < n_el; ++e) {
-    const double el = (el_min_deg + (e + 0.5) * el_step_deg) * kDeg;
-    for (int a = 0; a < n_az; ++a) {
-      const double az = (az_min_deg + (a + 0.5) * az_step_deg) * kDeg;
-      dirs.emplace_back(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
+  for (int a = 0; a < n_az; ++a) {
+    for (int e = 0; e < n_el; ++e) {
+      dirs.push_back(Ray((az_min_deg + (a + 0.5) * az_step_deg) * kDeg, (el_min_deg + (e + 0.5) * el_step_deg) * kDeg));
     }
   }
   return dirs;
 }
 
 // Pinhole rays through the centres of a cols x rows pixel grid spanning hfov x vfov about x.
-std::vector<Eigen::Vector3d> PinholeDirections(int cols, int rows, double hfov_deg, double vfov_deg) {
+std::vector<V3> PinholeDirections(int cols, int rows, double hfov_deg, double vfov_deg) {
   const double tu = std::tan(0.5 * hfov_deg * kDeg);
   const double tv = std::tan(0.5 * vfov_deg * kDeg);
-  std::vector<Eigen::Vector3d> dirs;
+  std::vector<V3> dirs;
   dirs.reserve(static_cast<std::size_t>(cols) * static_cast<std::size_t>(rows));
   for (int r = 0; r < rows; ++r) {
     const double v = tv * (1.0 - 2.0 * (r + 0.5) / rows);
     for (int c = 0; c < cols; ++c) {
       const double u = tu * (1.0 - 2.0 * (c + 0.5) / cols);
-      dirs.push_back(Eigen::Vector3d(1.0, u, v).normalized());
+      dirs.push_back(ToV3(Eigen::Vector3d(1.0, u, v).normalized()));
     }
   }
   return dirs;
 }
 
 // Camera-like: the simulated D435-class camera the depth_camera preset is derived for, 87 x 58
-// degrees, 160 x 120 pixels (0.54 degrees), 10 m, noise 0.001 d^2; `coarse` halves the pixels
-// per axis to keep the long sequences cheap.
-Sensor Camera(bool coarse = false) {
+// degrees, 160 x 120 pixels (0.54 degrees, half the preset's depth-image pixel), 10 m, noise
+// 0.001 d^2. Fewer columns (rows in proportion) keep the long sequences cheap where the test
+// is not about false positives.
+Sensor Camera(int cols = 160) {
   Sensor s;
-  s.dirs_S = coarse ? PinholeDirections(80, 60, 87.0, 58.0) : PinholeDirections(160, 120, 87.0, 58.0);
+  s.dirs_S = PinholeDirections(cols, cols * 3 / 4, 87.0, 58.0);
   s.max_range_m = 10.0;
   s.noise_b_per_m = 0.001;
   return s;
@@ -258,25 +290,36 @@ Frame Cast(const Scene& scene, const Sensor& sensor, double t_s, const PoseAt& p
   f.points.reserve(sensor.dirs_S.size());
   f.truth.reserve(sensor.dirs_S.size());
   const Pose T_SW = pose_at(t_s).Inverse();
-  std::vector<Eigen::Vector3d> at(scene.objects.size());
-  double at_s = kNan;  // the time `at` and the ray pose are for
-  Pose T_WS_ray = pose_at(t_s);
-  Eigen::Matrix3d R_WS_ray = T_WS_ray.R();
+  const Eigen::Matrix3d R_SW = T_SW.R();
+  const Eigen::Vector3d p_SW = T_SW.p;
+  const double r_sw[9] = {R_SW(0, 0), R_SW(0, 1), R_SW(0, 2), R_SW(1, 0), R_SW(1, 1),
+                          R_SW(1, 2), R_SW(2, 0), R_SW(2, 1), R_SW(2, 2)};
+  std::vector<V3> at(scene.objects.size());
+  std::vector<V3> half(scene.objects.size());
+  for (std::size_t k = 0; k < scene.objects.size(); ++k) half[k] = ToV3(scene.objects[k].half_m);
+  double at_s = kNan;  // the capture time `at`, o and r_ws are for
+  V3 o;
+  double r_ws[9] = {};
   std::normal_distribution<double> gauss(0.0, 1.0);
-  for (const Eigen::Vector3d& d_S : sensor.dirs_S) {
-    const double dt = sensor.sweep_s * (std::atan2(d_S.y(), d_S.x()) + std::numbers::pi) / (2.0 * std::numbers::pi);
-    if (!(t_s + dt == at_s)) {
+  for (const V3& d_S : sensor.dirs_S) {
+    const double dt = sensor.sweep_s > 0.0
+                          ? sensor.sweep_s * (std::atan2(d_S.y, d_S.x) + std::numbers::pi) / (2.0 * std::numbers::pi)
+                          : 0.0;
+    if (!(std::fabs(t_s + dt - at_s) < 1e-9)) {  // a new column of the sweep
       at_s = t_s + dt;
-      for (std::size_t k = 0; k < scene.objects.size(); ++k) at[k] = scene.objects[k].At(at_s);
-      T_WS_ray = pose_at(at_s);
-      R_WS_ray = T_WS_ray.R();
+      for (std::size_t k = 0; k < scene.objects.size(); ++k) at[k] = ToV3(scene.objects[k].At(at_s));
+      const Pose T_WS = pose_at(at_s);
+      const Eigen::Matrix3d R = T_WS.R();
+      for (int i = 0; i < 9; ++i) r_ws[i] = R(i / 3, i % 3);
+      o = ToV3(T_WS.p);
     }
-    const Eigen::Vector3d o = T_WS_ray.p;
-    const Eigen::Vector3d d = R_WS_ray * d_S;
+    const V3 d = {r_ws[0] * d_S.x + r_ws[1] * d_S.y + r_ws[2] * d_S.z,
+                  r_ws[3] * d_S.x + r_ws[4] * d_S.y + r_ws[5] * d_S.z,
+                  r_ws[6] * d_S.x + r_ws[7] * d_S.y + r_ws[8] * d_S.z};
     double best = kInf;
     int id = -1;
-    if (scene.ground && d.z() < -1e-12) {
-      best = -o.z() / d.z();
+    if (scene.ground && d.z < -1e-12) {
+      best = -o.z / d.z;
       id = kGround;
     }
     for (std::size_t k = 0; k < scene.objects.size(); ++k) {
@@ -284,7 +327,7 @@ Frame Cast(const Scene& scene, const Sensor& sensor, double t_s, const PoseAt& p
       double t = kInf;
       switch (p.kind) {
         case Primitive::Kind::kBox:
-          t = HitBox(o, d, at[k], p.half_m);
+          t = HitBox(o, d, at[k], half[k]);
           break;
         case Primitive::Kind::kSphere:
           t = HitSphere(o, d, at[k], p.radius_m);
@@ -301,9 +344,13 @@ Frame Cast(const Scene& scene, const Sensor& sensor, double t_s, const PoseAt& p
     if (id < 0 || best > sensor.max_range_m) continue;
     double range = best;
     if (rng != nullptr) range += (sensor.noise_a_m + sensor.noise_b_per_m * best * best) * gauss(*rng);
-    const Eigen::Vector3d p_S = T_SW * (o + range * d);
-    f.points.push_back({static_cast<float>(p_S.x()), static_cast<float>(p_S.y()), static_cast<float>(p_S.z()),
-                        static_cast<float>(dt)});
+    const double wx = o.x + range * d.x;
+    const double wy = o.y + range * d.y;
+    const double wz = o.z + range * d.z;
+    f.points.push_back({static_cast<float>(r_sw[0] * wx + r_sw[1] * wy + r_sw[2] * wz + p_SW.x()),
+                        static_cast<float>(r_sw[3] * wx + r_sw[4] * wy + r_sw[5] * wz + p_SW.y()),
+                        static_cast<float>(r_sw[6] * wx + r_sw[7] * wy + r_sw[8] * wz + p_SW.z()),
+                        static_cast<float>(at_s - t_s)});
     f.truth.push_back(id);
   }
   return f;
@@ -337,9 +384,7 @@ struct Counts {
 
   double PointRate() const { return points > 0 ? static_cast<double>(point_dyn) / static_cast<double>(points) : 0.0; }
   double FrameRate() const { return points > 0 ? static_cast<double>(frame_dyn) / static_cast<double>(points) : 0.0; }
-  double TestRate(int k) const {
-    return points > 0 ? static_cast<double>(test[k]) / static_cast<double>(points) : 0.0;
-  }
+  double TestRate(int k) const { return points > 0 ? static_cast<double>(test[k]) / static_cast<double>(points) : 0.0; }
 };
 
 void Add(Counts& c, const FrameLabels& labels, std::size_t i) {
@@ -355,12 +400,12 @@ std::string Describe(const Counts& c) {
          "/" + std::to_string(c.test[3]);
 }
 
-// The summary of a behaviour test: printed (the measured rates are the point of these tests)
-// and attached to every failure.
-#define SCOPED_REPORT(text)                       \
-  const std::string report_text = (text);         \
-  std::printf("[ summary ] %s\n", report_text.c_str()); \
-  SCOPED_TRACE(report_text)
+// The summary of a behaviour test, printed (the measured rates are the point of these tests)
+// and returned for SCOPED_TRACE, so it is attached to every failure.
+std::string Report(const std::string& text) {
+  std::printf("[ summary  ] %s\n", text.c_str());
+  return text;
+}
 
 double Azimuth(const Point& p) { return std::atan2(static_cast<double>(p.y), static_cast<double>(p.x)); }
 
@@ -406,7 +451,8 @@ TEST(DetectorOptionsTest, InvalidOptionsNameTheFieldAndThrowFromTheConstructor) 
       {"hor_res_rad", [](DetectorOptions& o) { o.hor_res_rad = 0.0; }},
       {"ver_res_rad", [](DetectorOptions& o) { o.ver_res_rad = kNan; }},
       {"az_max_deg", [](DetectorOptions& o) { o.az_max_deg = o.az_min_deg; }},
-      {"az_max_deg", [](DetectorOptions& o) {
+      {"az_max_deg",
+       [](DetectorOptions& o) {
          o.az_min_deg = 30.0;
          o.az_max_deg = -30.0;
        }},
@@ -418,7 +464,12 @@ TEST(DetectorOptionsTest, InvalidOptionsNameTheFieldAndThrowFromTheConstructor) 
       {"max_pixel_points", [](DetectorOptions& o) { o.max_pixel_points = 256; }},
       {"trust_ratio", [](DetectorOptions& o) { o.trust_ratio = 1.5; }},
       {"voxel_m", [](DetectorOptions& o) { o.voxel_m = kInf; }},
-      {"hor_res_rad", [](DetectorOptions& o) { o.hor_res_rad = 1e-4; o.ver_res_rad = 1e-4; }},  // image too large
+      // Fine enough for the range checks, but the image would be too large.
+      {"hor_res_rad",
+       [](DetectorOptions& o) {
+         o.hor_res_rad = 1e-4;
+         o.ver_res_rad = 1e-4;
+       }},
   };
   for (const std::string& preset : DetectorOptions::PresetNames()) {
     for (const Case& c : cases) {
@@ -454,8 +505,10 @@ Scene StaticRoomAhead() {
 }
 
 TEST(DetectorStaticWorld, CameraMovingThroughAStaticRoomLabelsNothingDynamic) {
-  // The camera moves forward at 0.5 m/s with a slow yaw sway, 30 Hz for 2.5 s; after 1 s of
-  // warm-up fewer than 0.1 % of the points may be labelled dynamic, point-out and frame-out.
+  if (kSlowBuild) GTEST_SKIP() << kOptimizedOnly;
+  // The camera moves forward at 0.5 m/s with a yaw and pitch sway, 30 Hz for 1.3 s; after 0.8 s
+  // of warm-up (the preset's ring spans 0.6 s, plus the 0.1 s buffer delay) fewer than 0.1 % of
+  // the points may be labelled dynamic, point-out and frame-out.
   const Scene scene = StaticRoomAhead();
   const Sensor sensor = Camera();
   MovingPointDetector det(DetectorOptions::Preset("depth_camera"));
@@ -463,12 +516,12 @@ TEST(DetectorStaticWorld, CameraMovingThroughAStaticRoomLabelsNothingDynamic) {
     return Pose::FromXyzRpy({0.5 * t, 0.0, 1.0}, 0.0, 0.02 * std::sin(1.3 * t), 0.1 * std::sin(0.8 * t));
   };
   Counts all;
-  RunSequence(det, scene, sensor, 30.0, 75, pose, 11, [&](int, double t, const Frame& f, const FrameLabels& labels) {
-    if (t < 1.0) return;
+  RunSequence(det, scene, sensor, 30.0, 39, pose, 11, [&](int, double t, const Frame& f, const FrameLabels& labels) {
+    if (t < 0.8) return;
     for (std::size_t i = 0; i < f.points.size(); ++i) Add(all, labels, i);
   });
-  SCOPED_REPORT(Describe(all));
-  ASSERT_GT(all.points, 500000);
+  SCOPED_TRACE(Report(Describe(all)));
+  ASSERT_GT(all.points, 200000);
   EXPECT_LT(all.PointRate(), 1e-3);
   EXPECT_LT(all.FrameRate(), 1e-3);
   EXPECT_GE(det.ImagesInUse(), 2);
@@ -489,7 +542,8 @@ Scene StaticRoomAround() {
 }
 
 TEST(DetectorStaticWorld, LidarTurningInAStaticRoomLabelsNothingDynamicAcrossTheSeam) {
-  // mid360-like (full circle, columns wrap) at 10 Hz for 3 s; the sensor drifts and turns at
+  if (kSlowBuild) GTEST_SKIP() << kOptimizedOnly;
+  // mid360-like (full circle, columns wrap) at 10 Hz for 2.2 s; the sensor drifts and turns at
   // 0.3 rad/s so the seam sweeps over the walls and the objects behind it.
   const Scene scene = StaticRoomAround();
   const Sensor sensor = Lidar();
@@ -497,15 +551,15 @@ TEST(DetectorStaticWorld, LidarTurningInAStaticRoomLabelsNothingDynamicAcrossThe
   const PoseAt pose = [](double t) { return Pose::FromXyzRpy({0.2 * t, 0.1 * t, 1.0}, 0.0, 0.0, 0.3 * t); };
   Counts all;
   Counts seam;  // points within 10 degrees of azimuth +-pi in S
-  RunSequence(det, scene, sensor, 10.0, 30, pose, 12, [&](int, double t, const Frame& f, const FrameLabels& labels) {
+  RunSequence(det, scene, sensor, 10.0, 22, pose, 12, [&](int, double t, const Frame& f, const FrameLabels& labels) {
     if (t < 1.0) return;
     for (std::size_t i = 0; i < f.points.size(); ++i) {
       Add(all, labels, i);
       if (std::fabs(Azimuth(f.points[i])) > 170.0 * kDeg) Add(seam, labels, i);
     }
   });
-  SCOPED_REPORT("all: " + Describe(all) + "; seam: " + Describe(seam));
-  ASSERT_GT(seam.points, 5000);
+  SCOPED_TRACE(Report("all: " + Describe(all) + "; seam: " + Describe(seam)));
+  ASSERT_GT(seam.points, 3000);
   EXPECT_LT(all.PointRate(), 1e-3);
   EXPECT_LT(all.FrameRate(), 1e-3);
   EXPECT_LT(seam.PointRate(), 1e-3);
@@ -516,22 +570,24 @@ TEST(DetectorStaticWorld, LidarTurningInAStaticRoomLabelsNothingDynamicAcrossThe
 // Test 1: motion across the beam
 
 TEST(DetectorTest1, SphereCrossingInFrontOfAWallIsFoundByOcclusion) {
+  if (kSlowBuild) GTEST_SKIP() << kOptimizedOnly;
   // A ball of radius 0.4 m 4 m ahead crosses from right to left at 3 m/s in front of a wall
-  // 7 m ahead; the camera is static, 30 Hz. The ball enters the view at about t = 1 s.
+  // 7 m ahead; the camera is static, 30 Hz. The ball enters the view at t = 0.8 s, after the
+  // warm-up.
   Scene scene;
   scene.objects.push_back(Box(1, {7.25, 0.0, 1.5}, {0.25, 8.0, 1.5}));
-  scene.objects.push_back(Sphere(2, {4.0, -3.8 - 3.0, 1.0}, 0.4, {0.0, 3.0, 0.0}));
+  scene.objects.push_back(Sphere(2, {4.0, -4.2 - 3.0 * 0.8, 1.0}, 0.4, {0.0, 3.0, 0.0}));
   const Sensor sensor = Camera();
   MovingPointDetector det(DetectorOptions::Preset("depth_camera"));
   Counts ball;
   Counts background;
-  RunSequence(det, scene, sensor, 30.0, 90, StaticPose({0.0, 0.0, 1.0}), 21,
-      [&](int, double t, const Frame& f, const FrameLabels& labels) {
-        if (t < 1.5) return;  // the ball has moved in view for 0.5 s
-        for (std::size_t i = 0; i < f.points.size(); ++i) Add(f.truth[i] == 2 ? ball : background, labels, i);
-      });
-  SCOPED_REPORT("ball: " + Describe(ball) + "; background: " + Describe(background));
-  ASSERT_GT(ball.points, 10000);
+  RunSequence(det, scene, sensor, 30.0, 48, StaticPose({0.0, 0.0, 1.0}), 21,
+              [&](int, double t, const Frame& f, const FrameLabels& labels) {
+                if (t < 1.3) return;  // the ball has moved in view for 0.5 s
+                for (std::size_t i = 0; i < f.points.size(); ++i) Add(f.truth[i] == 2 ? ball : background, labels, i);
+              });
+  SCOPED_TRACE(Report("ball: " + Describe(ball) + "; background: " + Describe(background)));
+  ASSERT_GT(ball.points, 3000);
   EXPECT_GT(ball.FrameRate(), 0.8);
   EXPECT_GT(ball.TestRate(1), 0.5) << "test 1 fires on most of the ball";
   EXPECT_LT(background.FrameRate(), 5e-3);
@@ -540,17 +596,20 @@ TEST(DetectorTest1, SphereCrossingInFrontOfAWallIsFoundByOcclusion) {
 // ---------------------------------------------------------------------------------------------
 // Tests 2 and 3: motion along the beam, against the sky
 
-// A ball of radius 0.4 m on the ray of elevation 12 degrees from the sensor at (0, 0, 1): every
-// ray through it climbs, so nothing lies behind it. range(t) is the distance of its center.
+// A ball of radius 0.4 m on the ray of elevation 12 degrees from the sensor at (0, 0, 1), and
+// nothing else (no ground either: it would only add static points far from the ball). range(t)
+// is the distance of its center.
 Scene BallOnARay(const std::function<double(double)>& range_at, double t_s) {
   const Eigen::Vector3d u(std::cos(12.0 * kDeg), 0.0, std::sin(12.0 * kDeg));
   Scene s;
+  s.ground = false;
   s.objects.push_back(Sphere(1, Eigen::Vector3d(0.0, 0.0, 1.0) + range_at(t_s) * u, 0.4));
   return s;
 }
 
 // Runs the camera on the ball of BallOnARay with free space off (so test 1 has no background).
-Counts RunRadial(const std::function<double(double)>& range_at, double from_s, int frames, std::vector<Counts>* per_frame) {
+Counts RunRadial(const std::function<double(double)>& range_at, double from_s, int frames,
+                 std::vector<Counts>* per_frame) {
   DetectorOptions o = DetectorOptions::Preset("depth_camera");
   o.free_space_range_m = 0.0;
   EXPECT_TRUE(o.Validate().ok());
@@ -584,8 +643,11 @@ TEST(DetectorTests23, RecedingBallAgainstTheSkyIsFoundByTest2) {
   std::vector<Counts> per_frame;
   const Counts c = RunRadial(range_at, 1.0, 60, &per_frame);
   std::string trace;
-  for (std::size_t k = 0; k < per_frame.size(); k += 3) trace += "\n  frame " + std::to_string(k) + ": " + Describe(per_frame[k]);
-  SCOPED_REPORT("after 0.5 s of motion: " + Describe(c) + trace);
+  for (std::size_t k = 0; k < per_frame.size(); k += 3) {
+    trace += "\n  frame " + std::to_string(k) + ": " + Describe(per_frame[k]);
+  }
+  SCOPED_TRACE("per frame:" + trace);
+  SCOPED_TRACE(Report("after 0.5 s of motion: " + Describe(c)));
   ASSERT_GT(c.points, 1000);
   EXPECT_EQ(c.test[1], 0) << "no background: test 1 cannot fire";
   EXPECT_EQ(c.test[3], 0) << "a receding ball never approaches";
@@ -595,13 +657,19 @@ TEST(DetectorTests23, RecedingBallAgainstTheSkyIsFoundByTest2) {
 }
 
 TEST(DetectorTests23, ApproachingBallAgainstTheSkyIsFoundByTest3) {
-  // Still at 9 m for 0.5 s, then towards the sensor at 4 m/s to 3 m.
+  // Still at 9 m for 0.5 s, then towards the sensor at 4 m/s to 3 m. Test 1 fires first (for
+  // about 0.5 s): the ball's own earlier points, labelled static before it moved, are background
+  // it now occludes; test 3 takes over once those have aged out of the 0.6 s ring and the chains
+  // have their three links.
   const auto range_at = [](double t) { return 9.0 - 4.0 * std::max(0.0, t - 0.5); };
   std::vector<Counts> per_frame;
   const Counts c = RunRadial(range_at, 1.0, 60, &per_frame);
   std::string trace;
-  for (std::size_t k = 0; k < per_frame.size(); k += 3) trace += "\n  frame " + std::to_string(k) + ": " + Describe(per_frame[k]);
-  SCOPED_REPORT("after 0.5 s of motion: " + Describe(c) + trace);
+  for (std::size_t k = 0; k < per_frame.size(); k += 3) {
+    trace += "\n  frame " + std::to_string(k) + ": " + Describe(per_frame[k]);
+  }
+  SCOPED_TRACE("per frame:" + trace);
+  SCOPED_TRACE(Report("after 0.5 s of motion: " + Describe(c)));
   ASSERT_GT(c.points, 1000);
   EXPECT_EQ(c.test[2], 0) << "an approaching ball never recedes";
   EXPECT_GT(c.test[3], 0);
@@ -613,36 +681,38 @@ TEST(DetectorTests23, ApproachingBallAgainstTheSkyIsFoundByTest3) {
 // Frame-out: the ground under a walker
 
 TEST(DetectorFrameOut, GroundUnderAWalkerStaysStatic) {
+  if (kSlowBuild) GTEST_SKIP() << kOptimizedOnly;
   // A person-sized cylinder (radius 0.25 m, 1.7 m) walks across at 1.5 m/s 4 m ahead of a static
-  // camera 1.2 m high, in front of a wall 7 m ahead.
+  // camera 1.2 m high, in front of a wall 7 m ahead; it enters the view at t = 0.8 s.
   Scene scene;
   scene.objects.push_back(Box(1, {7.25, 0.0, 1.5}, {0.25, 8.0, 1.5}));
-  scene.objects.push_back(Cylinder(2, {4.0, -3.8 - 1.5, 0.0}, 0.25, 1.7, {0.0, 1.5, 0.0}));
+  scene.objects.push_back(Cylinder(2, {4.0, -4.05 - 1.5 * 0.8, 0.0}, 0.25, 1.7, {0.0, 1.5, 0.0}));
   const Sensor sensor = Camera();
   MovingPointDetector det(DetectorOptions::Preset("depth_camera"));
   Counts walker;
   Counts near_foot;  // ground within 0.5 m of the walker's surface
   Counts other;
-  RunSequence(det, scene, sensor, 30.0, 105, StaticPose({0.0, 0.0, 1.2}), 41,
-      [&](int, double t, const Frame& f, const FrameLabels& labels) {
-        if (t < 2.0) return;  // in view since about t = 1.1 s
-        const Eigen::Vector3d foot = scene.Object(2).At(t);
-        for (std::size_t i = 0; i < f.points.size(); ++i) {
-          if (f.truth[i] == 2) {
-            Add(walker, labels, i);
-            continue;
-          }
-          const Point& p = f.points[i];
-          const Eigen::Vector2d p_W(p.x, p.y);  // static camera at the origin, no rotation
-          if (f.truth[i] == kGround && (p_W - foot.head<2>()).norm() < 0.25 + 0.5) {
-            Add(near_foot, labels, i);
-          } else {
-            Add(other, labels, i);
-          }
-        }
-      });
-  SCOPED_REPORT("walker: " + Describe(walker) + "; near foot: " + Describe(near_foot) + "; other: " + Describe(other));
-  ASSERT_GT(walker.points, 5000);
+  RunSequence(det, scene, sensor, 30.0, 57, StaticPose({0.0, 0.0, 1.2}), 41,
+              [&](int, double t, const Frame& f, const FrameLabels& labels) {
+                if (t < 1.5) return;
+                const Eigen::Vector3d foot = scene.Object(2).At(t);
+                for (std::size_t i = 0; i < f.points.size(); ++i) {
+                  if (f.truth[i] == 2) {
+                    Add(walker, labels, i);
+                    continue;
+                  }
+                  const Point& p = f.points[i];
+                  const Eigen::Vector2d p_W(p.x, p.y);  // static camera at the origin, no rotation
+                  if (f.truth[i] == kGround && (p_W - foot.head<2>()).norm() < 0.25 + 0.5) {
+                    Add(near_foot, labels, i);
+                  } else {
+                    Add(other, labels, i);
+                  }
+                }
+              });
+  SCOPED_TRACE(
+      Report("walker: " + Describe(walker) + "; near foot: " + Describe(near_foot) + "; other: " + Describe(other)));
+  ASSERT_GT(walker.points, 3000);
   ASSERT_GT(near_foot.points, 1000);
   EXPECT_GT(walker.FrameRate(), 0.7);
   EXPECT_LT(near_foot.FrameRate(), 0.01);
@@ -654,33 +724,33 @@ TEST(DetectorFrameOut, GroundUnderAWalkerStaysStatic) {
 
 TEST(DetectorSeam, BallCrossingAzimuthPiIsFoundLikeOneCrossingAzimuthZero) {
   // Two balls 4 m from a static LiDAR, one ahead (x > 0) and one behind (x < 0), both crossing
-  // y = 0 at t = 1.5 s at 3 m/s in front of the room's walls; mid360-like, 10 Hz.
+  // y = 0 at t = 1.1 s at 3 m/s in front of the room's walls; mid360-like, 10 Hz.
   Scene scene = StaticRoomAround();
   scene.objects.resize(4);  // the walls only
-  scene.objects.push_back(Sphere(10, {4.0, 4.5, 1.0}, 0.4, {0.0, -3.0, 0.0}));
-  scene.objects.push_back(Sphere(11, {-4.0, 4.5, 1.0}, 0.4, {0.0, -3.0, 0.0}));
+  scene.objects.push_back(Sphere(10, {4.0, 3.3, 1.0}, 0.4, {0.0, -3.0, 0.0}));
+  scene.objects.push_back(Sphere(11, {-4.0, 3.3, 1.0}, 0.4, {0.0, -3.0, 0.0}));
   const Sensor sensor = Lidar();
   MovingPointDetector det(LidarOptions());
   Counts ahead;
   Counts behind;
   Counts behind_seam;  // points of the ball behind within 5 degrees of azimuth +-pi
   Counts walls;
-  RunSequence(det, scene, sensor, 10.0, 26, StaticPose({0.0, 0.0, 1.0}), 51,
-      [&](int, double t, const Frame& f, const FrameLabels& labels) {
-        if (t < 1.0) return;
-        for (std::size_t i = 0; i < f.points.size(); ++i) {
-          if (f.truth[i] == 10) {
-            Add(ahead, labels, i);
-          } else if (f.truth[i] == 11) {
-            Add(behind, labels, i);
-            if (std::fabs(Azimuth(f.points[i])) > 175.0 * kDeg) Add(behind_seam, labels, i);
-          } else {
-            Add(walls, labels, i);
-          }
-        }
-      });
-  SCOPED_REPORT("ahead: " + Describe(ahead) + "; behind: " + Describe(behind) + "; behind at the seam: " +
-               Describe(behind_seam) + "; walls: " + Describe(walls));
+  RunSequence(det, scene, sensor, 10.0, 16, StaticPose({0.0, 0.0, 1.0}), 51,
+              [&](int, double t, const Frame& f, const FrameLabels& labels) {
+                if (t < 1.0) return;
+                for (std::size_t i = 0; i < f.points.size(); ++i) {
+                  if (f.truth[i] == 10) {
+                    Add(ahead, labels, i);
+                  } else if (f.truth[i] == 11) {
+                    Add(behind, labels, i);
+                    if (std::fabs(Azimuth(f.points[i])) > 175.0 * kDeg) Add(behind_seam, labels, i);
+                  } else {
+                    Add(walls, labels, i);
+                  }
+                }
+              });
+  SCOPED_TRACE(Report("ahead: " + Describe(ahead) + "; behind: " + Describe(behind) +
+                      "; behind at the seam: " + Describe(behind_seam) + "; walls: " + Describe(walls)));
   ASSERT_GT(behind_seam.points, 100);
   EXPECT_GT(ahead.FrameRate(), 0.8);
   EXPECT_GT(behind.FrameRate(), 0.8);
@@ -708,17 +778,22 @@ struct Recorded {
   DetectorStats stats;
 };
 
-// The crossing ball at 30 Hz, 1 degree rays: frames and the labels of an undisturbed detector.
-Recorded RecordCrossingBall(int frames) {
-  Recorded r;
-  const Scene scene = CrossingBall();
-  MovingPointDetector det(DetectorOptions::Preset("depth_camera"));
-  RunSequence(det, scene, Camera(true), 30.0, frames, StaticPose({0.0, 0.0, 1.0}), 61,
-              [&](int, double, const Frame& f, const FrameLabels& labels) {
-                r.frames.push_back(f);
-                r.labels.push_back(labels);
-              });
-  r.stats = det.stats();
+constexpr int kReferenceFrames = 36;
+
+// The crossing ball at 30 Hz seen by the 60-column camera: frames and the labels of an
+// undisturbed detector (recorded once, shared by the input tests).
+const Recorded& CrossingBallReference() {
+  static const Recorded r = [] {
+    Recorded rec;
+    MovingPointDetector det(DetectorOptions::Preset("depth_camera"));
+    RunSequence(det, CrossingBall(), Camera(60), 30.0, kReferenceFrames, StaticPose({0.0, 0.0, 1.0}), 61,
+                [&](int, double, const Frame& f, const FrameLabels& labels) {
+                  rec.frames.push_back(f);
+                  rec.labels.push_back(labels);
+                });
+    rec.stats = det.stats();
+    return rec;
+  }();
   return r;
 }
 
@@ -757,8 +832,9 @@ TEST(DetectorInput, RefusedStampsAndPosesLeaveTheStateUnchanged) {
   // stamps, non-finite poses and a pose beyond 1e5 m, all at the next frame's stamp where
   // possible: each is refused, and the labels of the valid frames equal those of a detector that
   // never saw the bad calls.
-  const int frames = 45;
-  const Recorded ref = RecordCrossingBall(frames);
+  const int frames = kReferenceFrames;
+  const Recorded& ref = CrossingBallReference();
+  ASSERT_EQ(ref.frames.size(), static_cast<std::size_t>(frames));
   MovingPointDetector det(DetectorOptions::Preset("depth_camera"));
   const Pose T_WS = Pose::FromXyzRpy({0.0, 0.0, 1.0}, 0.0, 0.0, 0.0);
   long dynamic = 0;
@@ -798,7 +874,7 @@ TEST(DetectorInput, RefusedStampsAndPosesLeaveTheStateUnchanged) {
     ExpectSameLabels(labels, ref.labels[static_cast<std::size_t>(k)]);
     dynamic += Dynamic(labels);
   }
-  EXPECT_GT(dynamic, 1000) << "the ball is detected, so the comparison means something";
+  EXPECT_GT(dynamic, 300) << "the ball is detected, so the comparison means something";
   EXPECT_EQ(det.stats().frames, static_cast<std::uint64_t>(frames));
 }
 
@@ -806,14 +882,15 @@ TEST(DetectorInput, NonFinitePointsAreStaticCountedAndKeepTheLabelsAligned) {
   // Points with a NaN or infinite coordinate or time offset are interleaved into every frame:
   // they are labelled static (test 0), counted, and the other points keep exactly the labels of
   // the clean sequence.
-  const int frames = 45;
-  const Recorded ref = RecordCrossingBall(frames);
+  const int frames = kReferenceFrames;
+  const Recorded& ref = CrossingBallReference();
+  ASSERT_EQ(ref.frames.size(), static_cast<std::size_t>(frames));
   MovingPointDetector det(DetectorOptions::Preset("depth_camera"));
   const Pose T_WS = Pose::FromXyzRpy({0.0, 0.0, 1.0}, 0.0, 0.0, 0.0);
   const float nan = std::numeric_limits<float>::quiet_NaN();
   const float inf = std::numeric_limits<float>::infinity();
-  const std::vector<Point> junk = {{nan, 0.0F, 0.0F, 0.0F}, {1.0F, inf, 0.0F, 0.0F},  {1.0F, 0.0F, -inf, 0.0F},
-                                   {2.0F, 0.5F, 0.1F, nan}, {2.0F, 0.5F, 0.1F, inf},  {nan, nan, nan, nan}};
+  const std::vector<Point> junk = {{nan, 0.0F, 0.0F, 0.0F}, {1.0F, inf, 0.0F, 0.0F}, {1.0F, 0.0F, -inf, 0.0F},
+                                   {2.0F, 0.5F, 0.1F, nan}, {2.0F, 0.5F, 0.1F, inf}, {nan, nan, nan, nan}};
   std::uint64_t junk_count = 0;
   std::uint64_t points_count = 0;
   long dynamic = 0;
@@ -858,7 +935,7 @@ TEST(DetectorInput, NonFinitePointsAreStaticCountedAndKeepTheLabelsAligned) {
     EXPECT_EQ(mismatches, 0);
     dynamic += Dynamic(labels);
   }
-  EXPECT_GT(dynamic, 1000);
+  EXPECT_GT(dynamic, 300);
   EXPECT_EQ(det.stats().skipped_points, junk_count);
   EXPECT_EQ(det.stats().points, points_count);
   EXPECT_EQ(det.stats().out_of_range, ref.stats.out_of_range);  // noise beyond max_range_m
@@ -876,11 +953,11 @@ TEST(DetectorInput, EmptyFramesGiveEmptyLabelsAndAreCounted) {
   EXPECT_EQ(det.stats().frames, 1u);
   // Empty frames within a sequence: the detector carries on and still finds the ball.
   const Scene scene = CrossingBall();
-  const Sensor sensor = Camera(true);
+  const Sensor sensor = Camera(60);
   std::mt19937 rng(71);
   long dynamic_after = 0;
   int empties = 1;
-  for (int k = 1; k < 50; ++k) {
+  for (int k = 1; k < 40; ++k) {
     const double t = k / 30.0;
     labels = Junk();
     if (k % 7 == 0) {
@@ -894,19 +971,20 @@ TEST(DetectorInput, EmptyFramesGiveEmptyLabelsAndAreCounted) {
     const Frame f = Cast(scene, sensor, t, StaticPose(T_WS.p), &rng);
     ASSERT_TRUE(det.Detect(t, T_WS, f.points, labels).ok());
     ASSERT_EQ(labels.frame_out.size(), f.points.size());
-    if (k >= 40) dynamic_after += Dynamic(labels);
+    if (k >= 30) dynamic_after += Dynamic(labels);
   }
   EXPECT_EQ(det.stats().empty_frames, static_cast<std::uint64_t>(empties));
-  EXPECT_EQ(det.stats().frames, 50u);
-  EXPECT_GT(dynamic_after, 500);
+  EXPECT_EQ(det.stats().frames, 40u);
+  EXPECT_GT(dynamic_after, 150);
 }
 
 TEST(DetectorInput, PointsOutsideTheRangeAreStaticAndCounted) {
   // Points nearer than min_range_m (a propeller guard that moves in every frame) and farther
   // than max_range_m are appended to every frame: static, counted in out_of_range, and the other
   // points keep the labels of the clean sequence.
-  const int frames = 45;
-  const Recorded ref = RecordCrossingBall(frames);
+  const int frames = kReferenceFrames;
+  const Recorded& ref = CrossingBallReference();
+  ASSERT_EQ(ref.frames.size(), static_cast<std::size_t>(frames));
   const DetectorOptions o = DetectorOptions::Preset("depth_camera");
   MovingPointDetector det(o);
   const Pose T_WS = Pose::FromXyzRpy({0.0, 0.0, 1.0}, 0.0, 0.0, 0.0);
@@ -949,20 +1027,20 @@ TEST(DetectorInput, PointsOutsideTheRangeAreStaticAndCounted) {
 // ---------------------------------------------------------------------------------------------
 // Memory and determinism
 
-// Six balls and two walkers moving back and forth in a walled yard: many event points and
+// Four balls and a walker moving back and forth in a walled yard: many event points and
 // clusters in every frame.
 Scene BusyYard() {
   Scene s;
   s.objects.push_back(Box(1, {8.25, 0.0, 1.5}, {0.25, 8.0, 1.5}));
   s.objects.push_back(Box(2, {4.0, 4.25, 1.5}, {4.0, 0.25, 1.5}));
   s.objects.push_back(Box(3, {4.0, -4.25, 1.5}, {4.0, 0.25, 1.5}));
-  for (int k = 0; k < 6; ++k) {
+  for (int k = 0; k < 4; ++k) {
     Primitive b = Sphere(10 + k, {2.5 + 0.8 * k, -1.5 + 0.6 * k, 0.6 + 0.25 * k}, 0.3);
     b.amp_W = Eigen::Vector3d(0.4 * (k % 2), 1.5 + 0.2 * k, 0.2);
     b.omega_rad_s = 1.5 + 0.4 * k;
     s.objects.push_back(b);
   }
-  for (int k = 0; k < 2; ++k) {
+  for (int k = 0; k < 1; ++k) {
     Primitive w = Cylinder(20 + k, {3.5 + 2.0 * k, 0.0, 0.0}, 0.25, 1.7);
     w.amp_W = Eigen::Vector3d(0.3, 2.0, 0.0);
     w.omega_rad_s = 0.9 + 0.5 * k;
@@ -975,7 +1053,7 @@ TEST(DetectorMemory, BoundedByTheConfigurationAndNotGrowing) {
   const DetectorOptions o = DetectorOptions::Preset("depth_camera");
   MovingPointDetector det(o);
   const Scene scene = BusyYard();
-  const Sensor sensor = Camera(true);
+  const Sensor sensor = Camera(40);
   const double rate_hz = 30.0;
   const std::size_t pixels = static_cast<std::size_t>(o.ImageWidth()) * static_cast<std::size_t>(o.ImageHeight());
   const std::size_t images = static_cast<std::size_t>(o.max_depth_images) *
@@ -996,10 +1074,10 @@ TEST(DetectorMemory, BoundedByTheConfigurationAndNotGrowing) {
                 dynamic += Dynamic(labels);
               });
   const std::size_t at_200 = det.MemoryBytes();
-  SCOPED_REPORT("memory at start " + std::to_string(at_start) + " B, frame 100 " + std::to_string(at_100) +
-                " B, frame 200 " + std::to_string(at_200) + " B, peak " + std::to_string(peak) + " B, bound " +
-                std::to_string(bound) + " B (images " + std::to_string(images) + " B); clusters kept " +
-                std::to_string(det.stats().clusters_kept) + ", dynamic labels " + std::to_string(dynamic));
+  SCOPED_TRACE(Report("memory at start " + std::to_string(at_start) + " B, frame 100 " + std::to_string(at_100) +
+                      " B, frame 200 " + std::to_string(at_200) + " B, peak " + std::to_string(peak) + " B, bound " +
+                      std::to_string(bound) + " B (images " + std::to_string(images) + " B); clusters kept " +
+                      std::to_string(det.stats().clusters_kept) + ", dynamic labels " + std::to_string(dynamic)));
   EXPECT_GT(det.stats().clusters_kept, 200u) << "the scene is busy";
   EXPECT_GE(at_start, images) << "the images are allocated at construction";
   EXPECT_LT(peak, bound);
@@ -1012,26 +1090,26 @@ TEST(DetectorDeterminism, TheSameSequenceGivesTheSameLabels) {
   // The busy yard with a moving, turning camera: two fresh detectors and one moved into a new
   // object halfway agree on every label of every frame and on the statistics.
   const Scene scene = BusyYard();
-  const Sensor sensor = Camera(true);
+  const Sensor sensor = Camera(60);
   const PoseAt pose = [](double t) { return Pose::FromXyzRpy({0.3 * t, 0.0, 1.0}, 0.0, 0.0, 0.15 * std::sin(t)); };
   const DetectorOptions o = DetectorOptions::Preset("depth_camera");
   std::vector<FrameLabels> first;
   MovingPointDetector a(o);
-  RunSequence(a, scene, sensor, 30.0, 60, pose, 101,
+  RunSequence(a, scene, sensor, 30.0, 30, pose, 101,
               [&](int, double, const Frame&, const FrameLabels& labels) { first.push_back(labels); });
-  ASSERT_EQ(first.size(), 60u);
+  ASSERT_EQ(first.size(), 30u);
   MovingPointDetector b(o);
   std::vector<FrameLabels> second;
-  RunSequence(b, scene, sensor, 30.0, 60, pose, 101,
+  RunSequence(b, scene, sensor, 30.0, 30, pose, 101,
               [&](int, double, const Frame&, const FrameLabels& labels) { second.push_back(labels); });
-  ASSERT_EQ(second.size(), 60u);
+  ASSERT_EQ(second.size(), 30u);
   long dynamic = 0;
   for (std::size_t k = 0; k < first.size(); ++k) {
     SCOPED_TRACE("frame " + std::to_string(k));
     ExpectSameLabels(first[k], second[k]);
     dynamic += Dynamic(first[k]);
   }
-  EXPECT_GT(dynamic, 1000);
+  EXPECT_GT(dynamic, 300);
   const DetectorStats& sa = a.stats();
   const DetectorStats& sb = b.stats();
   EXPECT_EQ(sa.points, sb.points);
@@ -1047,11 +1125,11 @@ TEST(DetectorDeterminism, TheSameSequenceGivesTheSameLabels) {
   MovingPointDetector c(o);
   std::mt19937 rng(101);
   FrameLabels labels;
-  for (int k = 0; k < 60; ++k) {
+  for (int k = 0; k < 30; ++k) {
     SCOPED_TRACE("moved run, frame " + std::to_string(k));
     const double t = k / 30.0;
     const Frame f = Cast(scene, sensor, t, pose, &rng);
-    if (k == 30) {
+    if (k == 15) {
       MovingPointDetector moved(std::move(c));
       c = std::move(moved);
     }
@@ -1065,7 +1143,7 @@ TEST(DetectorFrameOut, FrameOutOffCopiesThePointOutLabels) {
   o.frame_out = false;
   MovingPointDetector det(o);
   long dynamic = 0;
-  RunSequence(det, CrossingBall(), Camera(true), 30.0, 45, StaticPose({0.0, 0.0, 1.0}), 111,
+  RunSequence(det, CrossingBall(), Camera(60), 30.0, 36, StaticPose({0.0, 0.0, 1.0}), 111,
               [&](int, double, const Frame&, const FrameLabels& labels) {
                 EXPECT_TRUE(labels.frame_out == labels.point_out);
                 EXPECT_TRUE(&labels.final_labels(false) == &labels.point_out);
@@ -1084,7 +1162,7 @@ TEST(DetectorInput, FarFromTheOriginTheBallIsStillFound) {
   o.voxel_m = 0.1;
   ASSERT_TRUE(o.Validate().ok()) << o.Validate().message();
   const Scene scene = CrossingBall();
-  const Sensor sensor = Camera();
+  const Sensor sensor = Camera(60);
   const PoseAt local = StaticPose({0.0, 0.0, 1.0});
   Counts ball[2];
   Counts background[2];
@@ -1093,7 +1171,7 @@ TEST(DetectorInput, FarFromTheOriginTheBallIsStillFound) {
     MovingPointDetector det(o);
     std::mt19937 rng(121);
     FrameLabels labels;
-    for (int k = 0; k < 45; ++k) {
+    for (int k = 0; k < 36; ++k) {
       const double t = k / 30.0;
       const Frame f = Cast(scene, sensor, t, local, &rng);
       Pose T_WS = local(t);
@@ -1103,9 +1181,9 @@ TEST(DetectorInput, FarFromTheOriginTheBallIsStillFound) {
       for (std::size_t i = 0; i < f.points.size(); ++i) Add(f.truth[i] == 2 ? ball[run] : background[run], labels, i);
     }
   }
-  SCOPED_REPORT("at the origin: ball " + Describe(ball[0]) + "; background " + Describe(background[0]) +
-                "; at 99 km: ball " + Describe(ball[1]) + "; background " + Describe(background[1]));
-  ASSERT_GT(ball[1].points, 3000);
+  SCOPED_TRACE(Report("at the origin: ball " + Describe(ball[0]) + "; background " + Describe(background[0]) +
+                      "; at 99 km: ball " + Describe(ball[1]) + "; background " + Describe(background[1])));
+  ASSERT_GT(ball[1].points, 150);
   EXPECT_GT(ball[0].FrameRate(), 0.8);
   EXPECT_GT(ball[1].FrameRate(), 0.8);
   EXPECT_NEAR(ball[1].FrameRate(), ball[0].FrameRate(), 0.05);
@@ -1117,15 +1195,14 @@ TEST(DetectorInput, FarFromTheOriginTheBallIsStillFound) {
 // The spinning_lidar preset
 
 // The simulated 32-line unit the preset is derived for: lines 1 degree apart over -16..15
-// degrees, 0.2 degree columns, 60 m, swept in 0.1 s.
-Sensor SpinningLidar() {
+// degrees, 0.2 degree columns, 60 m, swept in 0.1 s; optionally only the columns within
+// +-az_half_deg of x.
+Sensor SpinningLidar(double az_half_deg = 180.0) {
   Sensor s;
-  for (int line = 0; line < 32; ++line) {
-    const double el = (-16.0 + line) * kDeg;
-    for (int c = 0; c < 1800; ++c) {
-      const double az = (-180.0 + 0.2 * (c + 0.5)) * kDeg;
-      s.dirs_S.emplace_back(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
-    }
+  for (int c = 0; c < 1800; ++c) {
+    const double az_deg = -180.0 + 0.2 * (c + 0.5);
+    if (std::fabs(az_deg) > az_half_deg) continue;
+    for (int line = 0; line < 32; ++line) s.dirs_S.push_back(Ray(az_deg * kDeg, (-16.0 + line) * kDeg));
   }
   s.max_range_m = 60.0;
   s.noise_a_m = 0.02;
@@ -1137,7 +1214,7 @@ Sensor SpinningLidar() {
 void RunSpinningLidarThroughTheRoom(Counts& all, Counts& ground) {
   MovingPointDetector det(DetectorOptions::Preset("spinning_lidar"));
   const PoseAt pose = [](double t) { return Pose::FromXyzRpy({t - 2.0, 1.8, 1.0}, 0.0, 0.0, 0.1 * t); };
-  RunSequence(det, StaticRoomAround(), SpinningLidar(), 10.0, 20, pose, 131,
+  RunSequence(det, StaticRoomAround(), SpinningLidar(), 10.0, 16, pose, 131,
               [&](int, double t, const Frame& f, const FrameLabels& labels) {
                 if (t < 1.0) return;
                 for (std::size_t i = 0; i < f.points.size(); ++i) {
@@ -1148,11 +1225,12 @@ void RunSpinningLidarThroughTheRoom(Counts& all, Counts& ground) {
 }
 
 TEST(DetectorStaticWorld, SpinningLidarDrivingThroughAStaticRoomFrameOutIsClean) {
+  if (kSlowBuild) GTEST_SKIP() << kOptimizedOnly;
   Counts all;
   Counts ground;
   RunSpinningLidarThroughTheRoom(all, ground);
-  SCOPED_REPORT("all: " + Describe(all) + "; ground: " + Describe(ground));
-  ASSERT_GT(all.points, 300000);
+  SCOPED_TRACE(Report("all: " + Describe(all) + "; ground: " + Describe(ground)));
+  ASSERT_GT(all.points, 150000);
   EXPECT_LT(all.FrameRate(), 1e-3);
   EXPECT_LT(ground.FrameRate(), 1e-3);
 }
@@ -1168,8 +1246,31 @@ TEST(DetectorStaticWorld, SpinningLidarDrivingThroughAStaticRoomPointOutIsClean)
   Counts all;
   Counts ground;
   RunSpinningLidarThroughTheRoom(all, ground);
-  SCOPED_REPORT("all: " + Describe(all) + "; ground: " + Describe(ground));
+  SCOPED_TRACE(Report("all: " + Describe(all) + "; ground: " + Describe(ground)));
   EXPECT_LT(all.PointRate(), 1e-3);
+}
+
+TEST(DetectorPresets, SpinningLidarFindsABallCrossingInFrontOfAWall) {
+  // The front +-20 degrees of the 32-line unit (static, so the rest of its circle stays out of
+  // play) with the spinning_lidar preset: 15 single-frame images, 5 points per pixel.
+  Scene scene;
+  scene.objects.push_back(Box(1, {7.25, 0.0, 1.5}, {0.25, 8.0, 1.5}));
+  scene.objects.push_back(Sphere(2, {4.0, -4.5, 1.0}, 0.4, {0.0, 3.0, 0.0}));
+  const DetectorOptions o = DetectorOptions::Preset("spinning_lidar");
+  MovingPointDetector det(o);
+  Counts ball;
+  Counts background;
+  RunSequence(det, scene, SpinningLidar(20.0), 10.0, 18, StaticPose({0.0, 0.0, 1.0}), 141,
+              [&](int, double t, const Frame& f, const FrameLabels& labels) {
+                if (t < 1.0) return;
+                for (std::size_t i = 0; i < f.points.size(); ++i) Add(f.truth[i] == 2 ? ball : background, labels, i);
+              });
+  SCOPED_TRACE(Report("ball: " + Describe(ball) + "; background: " + Describe(background)));
+  ASSERT_GT(ball.points, 300);
+  EXPECT_GT(ball.FrameRate(), 0.8);
+  EXPECT_GT(ball.TestRate(1), 0.5);
+  EXPECT_LT(background.FrameRate(), 1e-3);
+  EXPECT_EQ(det.ImagesInUse(), o.max_depth_images);
 }
 
 }  // namespace
