@@ -7,6 +7,7 @@
 #include <limits>
 #include <numbers>
 
+#include "dynfly/core/fast_math.hpp"
 #include "frame_out.hpp"
 
 namespace dynfly::detect {
@@ -29,11 +30,6 @@ inline float FastAtan2(float y, float x) {
   if (ay > ax) r = 1.57079637F - r;
   if (x < 0.0F) r = 3.14159274F - r;
   return y < 0.0F ? -r : r;
-}
-
-inline int FloorToInt(float v) {
-  const int i = static_cast<int>(v);
-  return i - (static_cast<float>(i) > v ? 1 : 0);
 }
 
 // One point stored in a depth image.
@@ -205,7 +201,6 @@ struct MovingPointDetector::Impl {
   // Per-frame scratch.
   std::vector<Eigen::Vector3f> p_W;
   std::vector<std::uint8_t> valid;
-  std::vector<std::uint8_t> event;
 
   std::size_t ImageCount() const { return images.size(); }
   const DepthImage* Image(int age) const {  // age 0: newest
@@ -549,7 +544,7 @@ std::size_t MovingPointDetector::MemoryBytes() const {
   for (const DepthImage& img : impl_->images) bytes += img.Bytes();
   for (const PendingFrame& f : impl_->pending) bytes += f.points.capacity() * sizeof(PendingPoint);
   for (const PendingFrame& f : impl_->spare) bytes += f.points.capacity() * sizeof(PendingPoint);
-  bytes += impl_->p_W.capacity() * sizeof(Eigen::Vector3f) + impl_->valid.capacity() + impl_->event.capacity();
+  bytes += impl_->p_W.capacity() * sizeof(Eigen::Vector3f) + impl_->valid.capacity();
   bytes += impl_->frame_out.MemoryBytes() + impl_->geo.in_view.capacity();
   return bytes;
 }
@@ -727,9 +722,7 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
 
   // 3. Frame-out: whole objects from the event points.
   if (options_.frame_out) {
-    m.event.assign(n, 0);
-    for (std::size_t i = 0; i < n; ++i) m.event[i] = labels.point_out[i] == PointLabel::kDynamic ? 1 : 0;
-    m.frame_out.Run(m.p_W, m.valid, m.event, serial, labels.frame_out, stats_);
+    m.frame_out.Run(m.p_W, m.valid, labels.point_out, serial, labels.frame_out, stats_);
   } else {
     labels.frame_out = labels.point_out;
   }

@@ -5,6 +5,8 @@
 #include <cmath>
 #include <numbers>
 
+#include "dynfly/core/fast_math.hpp"
+
 namespace dynfly::detect {
 namespace {
 
@@ -83,8 +85,7 @@ void FrameOut::Configure(const DetectorOptions& options) {
 }
 
 Eigen::Vector3i FrameOut::VoxelOf(const Eigen::Vector3f& p) const {
-  return {static_cast<int>(std::floor(p.x() * inv_voxel_)), static_cast<int>(std::floor(p.y() * inv_voxel_)),
-          static_cast<int>(std::floor(p.z() * inv_voxel_))};
+  return {FloorToInt(p.x() * inv_voxel_), FloorToInt(p.y() * inv_voxel_), FloorToInt(p.z() * inv_voxel_)};
 }
 
 int FrameOut::FindRoot(int v) {
@@ -109,12 +110,13 @@ std::size_t FrameOut::MemoryBytes() const {
 }
 
 void FrameOut::Run(const std::vector<Eigen::Vector3f>& p_W, const std::vector<std::uint8_t>& valid,
-                   const std::vector<std::uint8_t>& event, std::uint32_t serial, std::vector<PointLabel>& labels_out,
+                   const std::vector<PointLabel>& point_out, std::uint32_t serial, std::vector<PointLabel>& labels_out,
                    DetectorStats& stats) {
   const std::size_t n = p_W.size();
   labels_out.assign(n, PointLabel::kStatic);
+  const auto event = [&](std::size_t i) { return point_out[i] == PointLabel::kDynamic; };
   std::size_t n_event = 0;
-  for (std::size_t i = 0; i < n; ++i) n_event += (valid[i] != 0 && event[i] != 0) ? 1 : 0;
+  for (std::size_t i = 0; i < n; ++i) n_event += (valid[i] != 0 && event(i)) ? 1 : 0;
   if (n_event == 0) return;
 
   // 1. Event voxels in a hashed set.
@@ -124,7 +126,7 @@ void FrameOut::Run(const std::vector<Eigen::Vector3f>& p_W, const std::vector<st
   for (std::size_t i = 0; i < n; ++i) {
     if (valid[i] == 0) continue;
     vox_of_[i] = VoxelOf(p_W[i]);
-    if (event[i] == 0) continue;
+    if (!event(i)) continue;
     const int id = static_cast<int>(ev_coord_.size());
     if (ev_hash_.Insert(KeyOf(vox_of_[i]), id) == id) ev_coord_.push_back(vox_of_[i]);
   }
@@ -160,7 +162,7 @@ void FrameOut::Run(const std::vector<Eigen::Vector3f>& p_W, const std::vector<st
   ev_comp_.resize(static_cast<std::size_t>(nv));
   for (int v = 0; v < nv; ++v) ev_comp_[static_cast<std::size_t>(v)] = comp_of_root_[static_cast<std::size_t>(FindRoot(v))];
   for (std::size_t i = 0; i < n; ++i) {
-    if (valid[i] == 0 || event[i] == 0) continue;
+    if (valid[i] == 0 || !event(i)) continue;
     Component& c = comps_[static_cast<std::size_t>(ev_comp_[static_cast<std::size_t>(ev_hash_.Find(KeyOf(vox_of_[i])))])];
     c.lo_m = c.lo_m.cwiseMin(p_W[i]);
     c.hi_m = c.hi_m.cwiseMax(p_W[i]);
@@ -193,7 +195,7 @@ void FrameOut::Run(const std::vector<Eigen::Vector3f>& p_W, const std::vector<st
     }
   }
   for (std::size_t c = 0; c < kept; ++c) {
-    ProcessCluster(comps_[c], candidates_[c], p_W, event, Mix((std::uint64_t{serial} << 20) ^ c), labels_out, stats);
+    ProcessCluster(comps_[c], candidates_[c], p_W, point_out, Mix((std::uint64_t{serial} << 20) ^ c), labels_out, stats);
   }
 }
 
@@ -281,7 +283,7 @@ bool FrameOut::GroundLike(int v, const std::vector<Eigen::Vector3f>& p_W, bool h
 }
 
 void FrameOut::ProcessCluster(const Component& comp, const std::vector<int>& cand,
-                              const std::vector<Eigen::Vector3f>& p_W, const std::vector<std::uint8_t>& event,
+                              const std::vector<Eigen::Vector3f>& p_W, const std::vector<PointLabel>& point_out,
                               std::uint64_t seed, std::vector<PointLabel>& labels_out, DetectorStats& stats) {
   // Local voxels of the candidates, their points in CSR order.
   local_.Clear(cand.size());
@@ -380,7 +382,7 @@ void FrameOut::ProcessCluster(const Component& comp, const std::vector<int>& can
       for (int k = lv_first_[v]; k < lv_first_[v] + lv_count_[v]; ++k) {
         if (point_member_[static_cast<std::size_t>(k)] == 0) continue;
         ++pts;
-        evs += event[static_cast<std::size_t>(lv_points_[static_cast<std::size_t>(k)])] != 0 ? 1 : 0;
+        evs += point_out[static_cast<std::size_t>(lv_points_[static_cast<std::size_t>(k)])] == PointLabel::kDynamic ? 1 : 0;
       }
       for (const Eigen::Vector3i& off : ring1_) {
         const int w = local_.Find(KeyOf(lv_coord_[v] + off));

@@ -38,9 +38,10 @@ inline std::uint64_t PackVoxel(int x, int y, int z) {
 class FrameOut {
  public:
   void Configure(const DetectorOptions& options);
-  // labels_out: static for every point but those of kept clusters.
+  // Event points: those point_out labels dynamic. labels_out: static for every point but
+  // those of kept clusters.
   void Run(const std::vector<Eigen::Vector3f>& p_W, const std::vector<std::uint8_t>& valid,
-           const std::vector<std::uint8_t>& event, std::uint32_t serial, std::vector<PointLabel>& labels_out,
+           const std::vector<PointLabel>& point_out, std::uint32_t serial, std::vector<PointLabel>& labels_out,
            DetectorStats& stats);
   std::size_t MemoryBytes() const;
 
@@ -54,7 +55,7 @@ class FrameOut {
   Eigen::Vector3i VoxelOf(const Eigen::Vector3f& p) const;
   int FindRoot(int v);
   void ProcessCluster(const Component& comp, const std::vector<int>& candidates,
-                      const std::vector<Eigen::Vector3f>& p_W, const std::vector<std::uint8_t>& event,
+                      const std::vector<Eigen::Vector3f>& p_W, const std::vector<PointLabel>& point_out,
                       std::uint64_t seed, std::vector<PointLabel>& labels_out, DetectorStats& stats);
   bool FitGround(const std::vector<Eigen::Vector3f>& p_W, std::uint64_t seed, Eigen::Vector4f& plane);
   bool GroundLike(int voxel, const std::vector<Eigen::Vector3f>& p_W, bool has_plane,

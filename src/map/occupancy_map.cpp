@@ -1,5 +1,7 @@
 #include "dynfly/map/occupancy_map.hpp"
 
+#include "dynfly/core/fast_math.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -11,16 +13,6 @@ namespace dynfly::map {
 namespace {
 
 float Logit(double p) { return static_cast<float>(std::log(p / (1.0 - p))); }
-
-// floor() as an int without a libm call (the baseline x86-64 target has no SSE4.1 round).
-inline int FloorToInt(double x) {
-  const int i = static_cast<int>(x);
-  return i - (x < static_cast<double>(i) ? 1 : 0);
-}
-inline int FloorToInt(float x) {
-  const int i = static_cast<int>(x);
-  return i - (x < static_cast<float>(i) ? 1 : 0);
-}
 
 int Mod(int a, int n) {
   const int r = a % n;
