@@ -711,6 +711,16 @@ Status OccupancyMap::UpdateDynamic(const std::vector<TrackedObstacle>& tracks, d
 }
 
 bool OccupancyMap::LineOfSight(const Eigen::Vector3d& a_W, const Eigen::Vector3d& b_W, UnknownIs unknown) const {
+  return Walk(a_W, b_W, unknown, [this, unknown](const Cell& g) { return Blocked(g, unknown); });
+}
+
+bool OccupancyMap::StaticLineOfSight(const Eigen::Vector3d& a_W, const Eigen::Vector3d& b_W, UnknownIs unknown) const {
+  return Walk(a_W, b_W, unknown, [this, unknown](const Cell& g) { return StaticInflated(g, unknown); });
+}
+
+template <class BlockedFn>
+bool OccupancyMap::Walk(const Eigen::Vector3d& a_W, const Eigen::Vector3d& b_W, UnknownIs unknown,
+                        BlockedFn blocked) const {
   if (!a_W.allFinite() || !b_W.allFinite()) return false;
   // Outside the window everything is unknown: clip the segment to the window box first.
   const Eigen::Vector3d box_lo = base_W_;
@@ -753,7 +763,7 @@ bool OccupancyMap::LineOfSight(const Eigen::Vector3d& a_W, const Eigen::Vector3d
   }
   int remaining = (g1 - g).cwiseAbs().sum();
   while (true) {
-    if (Blocked(g, unknown)) return false;
+    if (blocked(g)) return false;
     if (remaining-- <= 0) return true;
     int a = -1;
     double best = std::numeric_limits<double>::infinity();
@@ -774,12 +784,41 @@ void OccupancyMap::StaticOccupiedPoints(const Eigen::Vector3d& lo_W, const Eigen
   out.clear();
   const Cell lo = CellOf(lo_W).cwiseMax(window_min_);
   const Cell hi = CellOf(hi_W).cwiseMin(window_min_ + n_ - Eigen::Vector3i::Ones());
-  for (int x = lo.x(); x <= hi.x(); ++x)
-    for (int y = lo.y(); y <= hi.y(); ++y)
-      for (int z = lo.z(); z <= hi.z(); ++z) {
-        const Cell c(x, y, z);
-        if (occupied_[Local(c)]) out.push_back(CellCenter(c));
+  if ((hi.array() < lo.array()).any()) return;
+  // Along z a column's slots are contiguous up to one wrap, so the scan runs over at most two
+  // byte ranges per column and skips empty stretches eight cells at a time.
+  const int nz = n_.z();
+  const int uz0 = lo.z() - window_min_.z();
+  const int len = hi.z() - lo.z() + 1;
+  const int lz0 = static_cast<int>(axis_table_[n_.x() + n_.y() + uz0]);
+  const int first = std::min(len, nz - lz0);
+  const double res = options_.resolution_m;
+  const auto scan = [&](const std::uint8_t* col, int l_begin, int l_end, int z_of_l0, int x, int y) {
+    int l = l_begin;
+    while (l < l_end) {
+      if (l + 8 <= l_end) {
+        std::uint64_t word;
+        std::memcpy(&word, col + l, 8);
+        if (word == 0) {
+          l += 8;
+          continue;
+        }
       }
+      if (col[l]) {
+        out.emplace_back((x + 0.5) * res, (y + 0.5) * res, (z_of_l0 + l + 0.5) * res);
+      }
+      ++l;
+    }
+  };
+  for (int x = lo.x(); x <= hi.x(); ++x) {
+    for (int y = lo.y(); y <= hi.y(); ++y) {
+      const std::uint8_t* col = occupied_.data() + LocalOfWindow(x - window_min_.x(), y - window_min_.y(), 0) -
+                                axis_table_[n_.x() + n_.y()];
+      // Slot lz0 holds global z lo.z(); after the wrap, slot 0 holds lo.z() + first.
+      scan(col, lz0, lz0 + first, lo.z() - lz0, x, y);
+      if (first < len) scan(col, 0, len - first, lo.z() + first, x, y);
+    }
+  }
 }
 
 }  // namespace dynfly::map

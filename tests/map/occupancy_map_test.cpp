@@ -24,6 +24,7 @@
 #include <iostream>
 #include <limits>
 #include <random>
+#include <set>
 #include <sstream>
 #include <string>
 #include <unordered_map>
@@ -1646,6 +1647,38 @@ TEST(OccupancyMapReview, LineOfSightOutsideTheWindowAndBadInput) {
   // An obstacle inside the window on the clipped part still blocks.
   ASSERT_TRUE(map.InsertStaticPoints(a, {Eigen::Vector3f(1.05F, 0.05F, 1.05F)}).ok());
   EXPECT_FALSE(map.LineOfSight(a, Eigen::Vector3d(1e7, 0.05, 1.05), UnknownIs::kFree));
+}
+
+TEST(OccupancyMapQueries, StaticOccupiedPointsAfterSlidesMatchesTheCellStates) {
+  // The box scan walks the ring buffer's z runs in place: check it where every axis wraps.
+  OccupancyMap m(SmallOptions(0.1));
+  std::mt19937_64 rng(99);
+  Eigen::Vector3d robot(0.05, 0.05, 0.05);
+  ASSERT_TRUE(m.SetRobotPosition(robot).ok());
+  for (int step = 0; step < 6; ++step) {
+    robot += Eigen::Vector3d(0.37, -0.29, 0.41);
+    ASSERT_TRUE(m.SetRobotPosition(robot).ok());
+    Points pts;
+    for (int i = 0; i < 300; ++i) pts.push_back(Uniform(rng, robot - Eigen::Vector3d::Constant(0.9), robot + Eigen::Vector3d::Constant(0.9)).cast<float>());
+    ASSERT_TRUE(m.InsertStaticPoints(robot, pts).ok());
+  }
+  ASSERT_GT(m.stats().slides, 0U);
+  std::vector<Eigen::Vector3d> out;
+  for (int i = 0; i < 30; ++i) {
+    const Eigen::Vector3d lo = Uniform(rng, robot - Eigen::Vector3d::Constant(1.5), robot + Eigen::Vector3d::Constant(0.5));
+    const Eigen::Vector3d hi = lo + Uniform(rng, Eigen::Vector3d::Constant(0.1), Eigen::Vector3d::Constant(2.0));
+    m.StaticOccupiedPoints(lo, hi, out);
+    std::set<std::int64_t> got;
+    for (const Eigen::Vector3d& p : out) got.insert(Key(m.CellOf(p)));
+    EXPECT_EQ(got.size(), out.size());
+    std::set<std::int64_t> expect;
+    const Cell a = m.CellOf(lo), b = m.CellOf(hi);
+    for (int x = a.x(); x <= b.x(); ++x)
+      for (int y = a.y(); y <= b.y(); ++y)
+        for (int z = a.z(); z <= b.z(); ++z)
+          if (m.StaticState(Cell(x, y, z)) == CellState::kOccupied) expect.insert(Key(Cell(x, y, z)));
+    EXPECT_EQ(got, expect) << "box " << i;
+  }
 }
 
 TEST(OccupancyMapReview, InfiniteBoxBoundsStillBound) {

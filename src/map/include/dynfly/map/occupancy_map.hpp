@@ -117,8 +117,21 @@ class OccupancyMap {
   // parts outside the window are unknown (so false with UnknownIs::kOccupied). False for a
   // non-finite end. Cost: the cells crossed inside the window.
   bool LineOfSight(const Eigen::Vector3d& a_W, const Eigen::Vector3d& b_W, UnknownIs unknown) const;
+  // The same against the static inflated layer alone (the corridor's visibility test).
+  bool StaticLineOfSight(const Eigen::Vector3d& a_W, const Eigen::Vector3d& b_W, UnknownIs unknown) const;
   // Centers of the raw occupied static cells in the box [lo, hi] (the corridor builder's input).
   void StaticOccupiedPoints(const Eigen::Vector3d& lo_W, const Eigen::Vector3d& hi_W, std::vector<Eigen::Vector3d>& out) const;
+  // Searches over the window (the planner's A*) address a cell by its window-relative index
+  // u = c - window_min() (0 <= u < size() per axis): LocalOfWindow gives its slot, and
+  // BlockedLocal what Blocked(c) gives. No checks: u must be in range. O(1).
+  std::size_t LocalOfWindow(int ux, int uy, int uz) const {
+    const std::uint32_t* tab = axis_table_.data();
+    return tab[ux] + tab[n_.x() + uy] + tab[n_.x() + n_.y() + uz];
+  }
+  bool BlockedLocal(std::size_t li, UnknownIs unknown) const {
+    if (inflation_[li] > 0 || dynamic_[li] != 0) return true;
+    return unknown == UnknownIs::kOccupied && !occupied_[li] && log_odds_[li] > l_free_;
+  }
   // Number of occupied cells within the inflation ball of c (what StaticInflated tests).
   int InflationCount(const Cell& c) const;
 
@@ -131,6 +144,8 @@ class OccupancyMap {
 
  private:
   std::size_t Local(const Cell& c) const;  // c must be in the window
+  template <class BlockedFn>
+  bool Walk(const Eigen::Vector3d& a_W, const Eigen::Vector3d& b_W, UnknownIs unknown, BlockedFn blocked) const;
   void SetOccupied(const Cell& c, std::size_t li, bool occupied);
   void Slide(const Cell& new_min);
   void SetWindowMin(const Cell& c);

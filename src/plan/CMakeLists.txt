@@ -1,0 +1,3 @@
+dynfly_add_library(plan
+  SOURCES astar.cpp path.cpp corridor.cpp
+  PUBLIC_DEPS dynfly::map)
