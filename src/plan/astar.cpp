@@ -51,12 +51,13 @@ Status SearchOptions::Validate() const {
   Status s = check::First({check::InRange("tie_breaker", tie_breaker, 0.0, 0.5),
                            check::InRange("heuristic_weight", heuristic_weight, 1.0, 10.0),
                            check::InRange("max_expansions", max_expansions, 1, 1e9),
-                           check::InRange("max_time_ms", max_time_ms, 0.0, 1e6), check::Finite("z_min_m", z_min_m),
-                           check::Finite("z_max_m", z_max_m), check::InRange("goal_margin_m", goal_margin_m, 0.0, 100.0),
+                           check::InRange("max_time_ms", max_time_ms, 0.0, 1e6), check::Finite("bounds_min_m", bounds_min_m),
+                           check::Finite("bounds_max_m", bounds_max_m), check::InRange("goal_margin_m", goal_margin_m, 0.0, 100.0),
                            check::InRange("max_snap_m", max_snap_m, 0.0, 10.0)});
   if (!s.ok()) return s;
-  if (!(z_max_m >= z_min_m)) {
-    return Status::Invalid("z_max_m (" + FormatFieldValue(z_max_m) + ") must be >= z_min_m (" + FormatFieldValue(z_min_m) + ")");
+  if (!(bounds_max_m.array() >= bounds_min_m.array()).all()) {
+    return Status::Invalid("bounds_max_m " + FormatFieldValue(bounds_max_m) + " must be >= bounds_min_m " +
+                           FormatFieldValue(bounds_min_m) + " on every axis");
   }
   return Status::Ok();
 }
@@ -92,7 +93,7 @@ bool AStar::Passable(int ux, int uy, int uz) const {
 bool AStar::Snap(Eigen::Vector3i& u) const {
   for (const Eigen::Vector3i& o : snap_offsets_) {
     const Eigen::Vector3i v = u + o;
-    if (v.x() < 0 || v.y() < 0 || v.x() >= n_.x() || v.y() >= n_.y() || !InBand(v.z())) continue;
+    if (!InBox(v)) continue;
     if (Passable(v.x(), v.y(), v.z())) {
       u = v;
       return true;
@@ -185,25 +186,29 @@ void AStar::Search(const Eigen::Vector3d& start_W, const Eigen::Vector3d& goal_W
   const Eigen::Vector3i wmin = map_.window_min();
   const Eigen::Vector3d base_W = wmin.cast<double>() * res;
   const Eigen::Vector3d top_W = (wmin + n_).cast<double>() * res;
-  // The band, as window-relative z cells whose centers lie in [z_min, z_max].
-  band_lo_ = std::max(0, static_cast<int>(std::ceil((options_.z_min_m - base_W.z()) / res - 0.5 - 1e-9)));
-  band_hi_ = std::min(n_.z() - 1, static_cast<int>(std::floor((options_.z_max_m - base_W.z()) / res - 0.5 + 1e-9)));
-  if (band_hi_ < band_lo_) return finish(SearchStatus::kInvalidInput, "the flight band does not meet the map window");
+  // The flight box, as the window-relative cells whose centers lie in it.
+  for (int k = 0; k < 3; ++k) {
+    const double lo_c = std::clamp((options_.bounds_min_m[k] - base_W[k]) / res - 0.5, -1.0, n_[k] + 1.0);
+    const double hi_c = std::clamp((options_.bounds_max_m[k] - base_W[k]) / res - 0.5, -2.0, n_[k] + 1.0);
+    lo_u_[k] = std::max(0, static_cast<int>(std::ceil(lo_c - 1e-9)));
+    hi_u_[k] = std::min(n_[k] - 1, static_cast<int>(std::floor(hi_c + 1e-9)));
+  }
+  if ((hi_u_.array() < lo_u_.array()).any()) return finish(SearchStatus::kInvalidInput, "the flight box does not meet the map window");
 
   const map::OccupancyMap::Cell start_cell = map_.CellOf(start_W);
   if (!map_.InWindow(start_cell)) return finish(SearchStatus::kInvalidInput, "start outside the map window");
   Eigen::Vector3i start_u = start_cell - wmin;
-  if (!InBand(start_u.z())) {
-    start_u.z() = std::clamp(start_u.z(), band_lo_, band_hi_);
+  if (!InBox(start_u)) {
+    start_u = start_u.cwiseMax(lo_u_).cwiseMin(hi_u_);
     result.start_snapped = true;
   }
 
-  // Local goal: the goal if it lies in the window shrunk by the margin and in the band, else
-  // the farthest point of the segment start -> goal that does.
+  // Local goal: the goal if it lies in the window shrunk by the margin and in the flight box,
+  // else the farthest point of the segment start -> goal that does.
   Eigen::Vector3d lo = base_W.array() + options_.goal_margin_m;
   Eigen::Vector3d hi = top_W.array() - options_.goal_margin_m;
-  lo.z() = std::max(lo.z(), base_W.z() + (band_lo_ + 0.5) * res);
-  hi.z() = std::min(hi.z(), base_W.z() + (band_hi_ + 0.5) * res);
+  lo = lo.cwiseMax(base_W + (lo_u_.cast<double>().array() + 0.5).matrix() * res);
+  hi = hi.cwiseMin(base_W + (hi_u_.cast<double>().array() + 0.5).matrix() * res);
   hi = hi.cwiseMax(lo);
   Eigen::Vector3d local_goal = goal_W;
   if ((goal_W.array() < lo.array()).any() || (goal_W.array() > hi.array()).any()) {
@@ -217,7 +222,7 @@ void AStar::Search(const Eigen::Vector3d& start_W, const Eigen::Vector3d& goal_W
     local_goal = (start_W + std::max(0.0, t) * d).cwiseMax(lo).cwiseMin(hi);
   }
   Eigen::Vector3i goal_u = map_.CellOf(local_goal) - wmin;
-  goal_u = goal_u.cwiseMax(Eigen::Vector3i(0, 0, band_lo_)).cwiseMin(Eigen::Vector3i(n_.x() - 1, n_.y() - 1, band_hi_));
+  goal_u = goal_u.cwiseMax(lo_u_).cwiseMin(hi_u_);
 
   if (!Passable(start_u.x(), start_u.y(), start_u.z())) {
     if (!Snap(start_u)) return finish(SearchStatus::kStartBlocked, "no free cell within max_snap_m of the start");
@@ -259,11 +264,11 @@ void AStar::Search(const Eigen::Vector3d& start_W, const Eigen::Vector3d& goal_W
     const int uy = (static_cast<int>(id) / nz) % ny;
     const int uz = static_cast<int>(id) % nz;
     const float g = nodes_[id].g;
-    const bool interior = ux > 0 && uy > 0 && ux < n_.x() - 1 && uy < ny - 1 && uz > band_lo_ && uz < band_hi_;
+    const bool interior = ux > lo_u_.x() && uy > lo_u_.y() && uz > lo_u_.z() && ux < hi_u_.x() && uy < hi_u_.y() && uz < hi_u_.z();
     for (int k = 0; k < 26; ++k) {
       const Move& m = moves[k];
       const int vx = ux + m.dx, vy = uy + m.dy, vz = uz + m.dz;
-      if (!interior && (vx < 0 || vy < 0 || vx >= n_.x() || vy >= ny || !InBand(vz))) continue;
+      if (!interior && !InBox(Eigen::Vector3i(vx, vy, vz))) continue;
       const std::uint32_t nid = static_cast<std::uint32_t>(static_cast<std::int32_t>(id) + delta[k]);
       Node& nb = nodes_[nid];
       if (nb.state == kClosed) continue;

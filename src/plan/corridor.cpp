@@ -35,12 +35,13 @@ double Polytope::MaxViolation(const Eigen::Vector3d& x) const {
 
 Status CorridorOptions::Validate() const {
   Status s = check::First({check::InRange("inflation_m", inflation_m, 0.0, 10.0), check::InRange("box_margin_m", box_margin_m, 0.01, 100.0),
-                           check::Finite("z_min_m", z_min_m), check::Finite("z_max_m", z_max_m),
+                           check::Finite("bounds_min_m", bounds_min_m), check::Finite("bounds_max_m", bounds_max_m),
                            check::InRange("horizon_length_m", horizon_length_m, 0.0, 1000.0),
                            check::InRange("min_axis_m", min_axis_m, 1e-6, 1.0)});
   if (!s.ok()) return s;
-  if (!(z_max_m > z_min_m)) {
-    return Status::Invalid("z_max_m (" + FormatFieldValue(z_max_m) + ") must be > z_min_m (" + FormatFieldValue(z_min_m) + ")");
+  if (!(bounds_max_m.array() > bounds_min_m.array()).all()) {
+    return Status::Invalid("bounds_max_m " + FormatFieldValue(bounds_max_m) + " must be > bounds_min_m " +
+                           FormatFieldValue(bounds_min_m) + " on every axis");
   }
   return Status::Ok();
 }
@@ -56,11 +57,11 @@ PolytopeStatus CorridorBuilder::Build(const Eigen::Vector3d& a, const Eigen::Vec
   out.obstacle_planes = 0;
   if (!a.allFinite() || !b.allFinite() || (keep_inside && !keep_inside->allFinite())) return PolytopeStatus::kInvalidInput;
 
-  // Bounding box around the seed, z clipped to the band but never below or above the seed.
+  // Bounding box around the seed, clipped to the flying box but never cutting the seed.
   Eigen::Vector3d lo = a.cwiseMin(b).array() - options_.box_margin_m;
   Eigen::Vector3d hi = a.cwiseMax(b).array() + options_.box_margin_m;
-  lo.z() = std::min(std::max(lo.z(), options_.z_min_m), std::min(a.z(), b.z()) - options_.min_axis_m);
-  hi.z() = std::max(std::min(hi.z(), options_.z_max_m), std::max(a.z(), b.z()) + options_.min_axis_m);
+  lo = lo.cwiseMax(options_.bounds_min_m).cwiseMin(a.cwiseMin(b) - Eigen::Vector3d::Constant(options_.min_axis_m));
+  hi = hi.cwiseMin(options_.bounds_max_m).cwiseMax(a.cwiseMax(b) + Eigen::Vector3d::Constant(options_.min_axis_m));
   const double r_max = (hi - lo).norm();
 
   // 1. The seed ellipsoid: frame R = [e1 e2 e3], semi-axes (a1, r2, r3).

@@ -37,8 +37,8 @@ using Cell = map::OccupancyMap::Cell;
 SearchOptions WholeWindow(double weight = 1.0) {
   SearchOptions o;
   o.heuristic_weight = weight;
-  o.z_min_m = -100.0;
-  o.z_max_m = 100.0;
+  o.bounds_min_m.z() = -100.0;
+  o.bounds_max_m.z() = 100.0;
   o.goal_margin_m = 0.0;
   return o;
 }
@@ -217,8 +217,8 @@ TEST(AStar, GoesAroundAPredictedObstacleOnTheStraightLine) {
   ASSERT_TRUE(m.SetRobotPosition(robot).ok());
   const Eigen::Vector3d start(-2.0, 0.05, 1.05), goal(2.0, 0.05, 1.05);
   SearchOptions so;
-  so.z_min_m = -10;
-  so.z_max_m = 10;
+  so.bounds_min_m.z() = -10;
+  so.bounds_max_m.z() = 10;
   AStar astar(m, so);
   const SearchResult straight = astar.Search(start, goal);
   ASSERT_EQ(straight.status, SearchStatus::kFound);
@@ -331,8 +331,8 @@ TEST(AStar, FarGoalIsProjectedOntoTheWindowBorder) {
   const Eigen::Vector3d robot(0.05, 0.05, 1.05);
   ASSERT_TRUE(m.SetRobotPosition(robot).ok());
   SearchOptions so;
-  so.z_min_m = 0.3;
-  so.z_max_m = 2.0;
+  so.bounds_min_m.z() = 0.3;
+  so.bounds_max_m.z() = 2.0;
   so.goal_margin_m = 0.3;
   AStar astar(m, so);
   const Eigen::Vector3d goal(30.0, 10.0, 1.05);
@@ -367,11 +367,11 @@ TEST(AStar, FlightBandConfinesThePath) {
     for (double z = -0.45; z < 1.5; z += 0.1) wall.emplace_back(0.05, y, z);
   Occupy(m, robot + Eigen::Vector3d(0, 0, 1.0), wall);
   SearchOptions so;
-  so.z_min_m = 0.3;
-  so.z_max_m = 1.2;
+  so.bounds_min_m.z() = 0.3;
+  so.bounds_max_m.z() = 1.2;
   AStar low(m, so);
   EXPECT_EQ(low.Search(Eigen::Vector3d(-1.5, 0.05, 1.05), Eigen::Vector3d(1.5, 0.05, 1.05)).status, SearchStatus::kNoPath);
-  so.z_max_m = 2.0;
+  so.bounds_max_m.z() = 2.0;
   AStar high(m, so);
   const SearchResult r = high.Search(Eigen::Vector3d(-1.5, 0.05, 1.05), Eigen::Vector3d(1.5, 0.05, 1.05));
   ASSERT_EQ(r.status, SearchStatus::kFound) << r.message;
@@ -406,8 +406,8 @@ TEST(AStar, SearchDoesNotAllocateAfterTheFirst) {
 TEST(SearchOptions, ValidateNamesTheField) {
   SearchOptions o;
   EXPECT_TRUE(o.Validate().ok());
-  o.z_max_m = 0.0;
-  EXPECT_NE(o.Validate().message().find("z_max_m"), std::string::npos);
+  o.bounds_max_m.z() = 0.0;
+  EXPECT_NE(o.Validate().message().find("bounds_max_m"), std::string::npos);
   o = SearchOptions();
   o.max_expansions = 0;
   EXPECT_NE(o.Validate().message().find("max_expansions"), std::string::npos);

@@ -40,8 +40,8 @@ TEST(Corridor, RandomCloudsContainTheSeedAndKeepEveryPointDradOutside) {
   std::mt19937_64 rng(11);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   CorridorOptions o;
-  o.z_min_m = -100;
-  o.z_max_m = 100;
+  o.bounds_min_m.z() = -100;
+  o.bounds_max_m.z() = 100;
   CorridorBuilder builder(o);
   Polytope poly;
   int with_planes = 0;
@@ -70,8 +70,8 @@ TEST(Corridor, RandomCloudsContainTheSeedAndKeepEveryPointDradOutside) {
 TEST(Corridor, EmptyMapGivesTheBoundingBoxAroundTheSeed) {
   CorridorOptions o;
   o.box_margin_m = 1.5;
-  o.z_min_m = 0.0;
-  o.z_max_m = 5.0;
+  o.bounds_min_m.z() = 0.0;
+  o.bounds_max_m.z() = 5.0;
   CorridorBuilder builder(o);
   Polytope poly;
   const Eigen::Vector3d a(10, -3, 1), b(13, -2, 1.5);
@@ -81,7 +81,7 @@ TEST(Corridor, EmptyMapGivesTheBoundingBoxAroundTheSeed) {
   EXPECT_TRUE(poly.Contains(Eigen::Vector3d(14.49, -0.51, 2.99)));
   EXPECT_FALSE(poly.Contains(Eigen::Vector3d(14.51, -1, 1)));
   EXPECT_TRUE(poly.Contains(Eigen::Vector3d(8.51, -4.49, 0.01)));
-  EXPECT_FALSE(poly.Contains(Eigen::Vector3d(10, -3, -0.01)));  // floor clipped to z_min_m
+  EXPECT_FALSE(poly.Contains(Eigen::Vector3d(10, -3, -0.01)));  // floor clipped to bounds_min_m
   // A seed below the band still lies in its box (the floor drops to hold it).
   const Eigen::Vector3d low(0, 0, -0.5);
   ASSERT_EQ(builder.Build(low, low, {}, &low, poly), PolytopeStatus::kOk);
@@ -179,8 +179,8 @@ TEST(Corridor, BadInputIsRefused) {
   o.box_margin_m = 0;
   EXPECT_NE(o.Validate().message().find("box_margin_m"), std::string::npos);
   o = CorridorOptions();
-  o.z_max_m = -1;
-  EXPECT_NE(o.Validate().message().find("z_max_m"), std::string::npos);
+  o.bounds_max_m.z() = -1;
+  EXPECT_NE(o.Validate().message().find("bounds_max_m"), std::string::npos);
   EXPECT_THROW(CorridorBuilder{o}, Error);
 }
 

@@ -59,8 +59,8 @@ TEST(PrunePath, RandomClutterPathsStayFreeKeepTheirEndsAndNeverGrow) {
   for (std::uint64_t seed = 1; seed <= 25; ++seed) {
     Clutter w(seed, 30);
     SearchOptions so;
-    so.z_min_m = 0.3;
-    so.z_max_m = 1.8;
+    so.bounds_min_m.z() = 0.3;
+    so.bounds_max_m.z() = 1.8;
     AStar astar(w.m, so);
     const SearchResult r = astar.Search(Eigen::Vector3d(-3.45, 0.05, 1.05), Eigen::Vector3d(3.45, 0.05, 1.05));
     if (r.status != SearchStatus::kFound) continue;

@@ -1,6 +1,7 @@
 // The front end's reference-path search (spec 40 section 1): A* over the map window.
 //
-// Graph: the cells of the window inside the flight band [z_min_m, z_max_m], 26-connected,
+// Graph: the cells of the window whose centers lie in the flight box [bounds_min_m,
+// bounds_max_m] (a height band and, if given, the flying area), 26-connected,
 // edge cost = distance between cell centers (1, sqrt 2 or sqrt 3 cells). A cell is passable
 // only if it is free in BOTH layers: not within d_rad of a static occupied cell (the map's
 // inflation) and not swept by a predicted obstacle (OccupancyMap::Blocked); unknown cells are
@@ -14,8 +15,8 @@
 // choice: in paper_scene2 clutter it expands 9x fewer nodes (median 5.3 -> 0.8 ms) for pruned
 // paths 1.0 % longer (docs/plan.md), since 3D clutter at 0.1 m makes the optimal search fill
 // the volume in front of every box.
-// Goal outside the window (or the band): projected along the line from the start onto the
-// window border, `goal_margin_m` inside it. Start or goal in an obstacle: moved to the nearest
+// Goal outside the window (or the flight box): projected along the line from the start onto
+// the border of their intersection, `goal_margin_m` inside the window's. Start or goal in an obstacle: moved to the nearest
 // passable cell (Euclidean) within `max_snap_m`.
 // Budget: at most `max_expansions` node expansions and `max_time_ms` of wall time; exceeding
 // either returns kBudgetExceeded.
@@ -41,8 +42,10 @@ struct SearchOptions {
   double heuristic_weight = 1.3;  // weighted A*; 1 = optimal. Our measurement (docs/plan.md)
   int max_expansions = 200000;  // node budget (a 20 x 20 x 6 m window has 2.4 M cells); our choice
   double max_time_ms = 20.0;    // wall-time budget, 0 = none; two front-end periods at 30 Hz+, our choice
-  double z_min_m = 0.3;         // flight band in world z: the benchmark scenes' ground is z = 0, our choice
-  double z_max_m = 4.0;         // ... and their tallest boxes reach 5 m; our choice
+  // Flight box in W: the band z in [0.3, 4] m over the benchmark scenes' ground z = 0 (their
+  // tallest boxes reach 5 m), unbounded in x and y; the Navigator sets it from the scene. Ours.
+  Eigen::Vector3d bounds_min_m = Eigen::Vector3d(-1e6, -1e6, 0.3);
+  Eigen::Vector3d bounds_max_m = Eigen::Vector3d(1e6, 1e6, 4.0);
   bool unknown_is_free = true;  // unknown cells passable: a camera sees a cone, IPC plans optimistically
   double goal_margin_m = 0.3;   // a projected goal is this far inside the window border; our choice
   double max_snap_m = 1.0;      // how far a blocked start or goal may be moved to a free cell; our choice
@@ -53,8 +56,8 @@ struct SearchOptions {
     v("heuristic_weight", s.heuristic_weight, "-", "weighted A*: the path costs at most weight * (1 + tie_breaker) times the optimum (1 = optimal)");
     v("max_expansions", s.max_expansions, "-", "node expansions before the search gives up with budget_exceeded");
     v("max_time_ms", s.max_time_ms, "ms", "wall time before the search gives up with budget_exceeded (0 = no limit)");
-    v("z_min_m", s.z_min_m, "m", "lowest cell center the path may use (world z)");
-    v("z_max_m", s.z_max_m, "m", "highest cell center the path may use (world z)");
+    v("bounds_min_m", s.bounds_min_m, "m", "lower corner of the box the path's cell centers must lie in (W)");
+    v("bounds_max_m", s.bounds_max_m, "m", "upper corner of that box (W)");
     v("unknown_is_free", s.unknown_is_free, "-", "unknown cells (never observed) are passable");
     v("goal_margin_m", s.goal_margin_m, "m", "a goal outside the window is projected this far inside its border");
     v("max_snap_m", s.max_snap_m, "m", "a start or goal in an obstacle is moved to the nearest free cell within this distance");
@@ -69,7 +72,7 @@ enum class SearchStatus : std::uint8_t {
   kStartBlocked,    // no passable cell within max_snap_m of the start
   kGoalBlocked,     // no passable cell within max_snap_m of the (local) goal
   kBudgetExceeded,  // max_expansions or max_time_ms reached
-  kInvalidInput,    // non-finite start or goal, start outside the window or the band
+  kInvalidInput,    // non-finite start or goal, start outside the window, flight box outside the window
 };
 const char* ToString(SearchStatus s);
 
@@ -78,7 +81,7 @@ struct SearchResult {
   std::string message;              // why, for a status other than kFound
   std::vector<Eigen::Vector3d> path;  // start ... local goal, cell centers between; empty unless kFound
   Eigen::Vector3d local_goal_W = Eigen::Vector3d::Zero();  // the goal searched for (projected, snapped)
-  bool goal_projected = false;      // the goal was outside the window or the band
+  bool goal_projected = false;      // the goal was outside the window or the flight box
   bool start_snapped = false;       // the start was blocked and moved
   bool goal_snapped = false;
   double cost_m = 0.0;              // grid path length from the start cell to the goal cell
@@ -118,7 +121,7 @@ class AStar {
   static constexpr std::uint32_t kClosed = 0xFFFFFFFFu;
 
   bool Passable(int ux, int uy, int uz) const;
-  bool InBand(int uz) const { return uz >= band_lo_ && uz <= band_hi_; }
+  bool InBox(const Eigen::Vector3i& u) const { return (u.array() >= lo_u_.array()).all() && (u.array() <= hi_u_.array()).all(); }
   // Nearest passable window cell to u within max_snap_m; false if none.
   bool Snap(Eigen::Vector3i& u) const;
   float Heuristic(int ux, int uy, int uz) const;
@@ -139,7 +142,7 @@ class AStar {
   std::size_t touched_count_ = 0;
   std::vector<HeapEntry> heap_;
   std::uint32_t heap_size_ = 0;
-  int band_lo_ = 0, band_hi_ = 0;
+  Eigen::Vector3i lo_u_ = Eigen::Vector3i::Zero(), hi_u_ = Eigen::Vector3i::Zero();  // flight box in window cells
   Eigen::Vector3i goal_u_ = Eigen::Vector3i::Zero();
   float h_scale_ = 1.0f;
   std::vector<Eigen::Vector3i> snap_offsets_;  // cell offsets within max_snap_m, nearest first

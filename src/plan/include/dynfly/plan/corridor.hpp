@@ -3,8 +3,8 @@
 // position constraints C_n p_n <= d_n.
 //
 // One polytope around a seed segment a-b (a point when a = b), from the obstacle points P
-// within d_rad of the bounding box B = box(a, b) grown by box_margin_m (z clipped to
-// [z_min_m, z_max_m] but always holding the seed), so the box follows the seed and with it the
+// within d_rad of the bounding box B = box(a, b) grown by box_margin_m (clipped to the flying
+// box [bounds_min_m, bounds_max_m] but always holding the seed), so the box follows the seed and the
 // robot (IPC issue 4: a seed outside a fixed box left the MPC without a corridor):
 //  1. Ellipsoid E = {x : |D^-1 R^T (x - c)| <= 1} with c = (a + b) / 2, first axis along b - a
 //     with semi-axis |b - a| / 2 (so a and b lie in E), the two others shrunk in turn until no
@@ -63,8 +63,10 @@ struct Polytope {
 struct CorridorOptions {
   double inflation_m = 0.3;        // d_rad: planes move inward by this; spec 30 / the paper
   double box_margin_m = 1.5;       // bounding box = seed's box grown by this; our choice (covers 1.5 s of MPC deviation)
-  double z_min_m = 0.0;            // box floor in world z (benchmark scenes' ground); our choice
-  double z_max_m = 5.0;            // box ceiling; our choice
+  // Flying box in W the corridor is clipped to: above the benchmark scenes' ground z = 0, below
+  // 5 m, unbounded in x and y; the Navigator sets it from the scene. Ours.
+  Eigen::Vector3d bounds_min_m = Eigen::Vector3d(-1e6, -1e6, 0.0);
+  Eigen::Vector3d bounds_max_m = Eigen::Vector3d(1e6, 1e6, 5.0);
   double horizon_length_m = 4.5;   // second seed reaches this far along the path: 3 m/s * N dt = 1.5 s; spec 40
   double min_axis_m = 0.01;        // lower clamp of the ellipsoid's axes (an obstacle on the seed); our choice
   bool unknown_is_free = true;     // visibility of the second seed treats unknown cells as free (as the A*)
@@ -73,8 +75,8 @@ struct CorridorOptions {
   static void VisitFields(Self& s, V& v) {
     v("inflation_m", s.inflation_m, "m", "every obstacle plane moves inward by this (d_rad)");
     v("box_margin_m", s.box_margin_m, "m", "the bounding box is the seed's box grown by this");
-    v("z_min_m", s.z_min_m, "m", "floor of the bounding box in world z (lowered to hold the seed)");
-    v("z_max_m", s.z_max_m, "m", "ceiling of the bounding box in world z (raised to hold the seed)");
+    v("bounds_min_m", s.bounds_min_m, "m", "the bounding box is clipped to this lower corner (but always holds the seed)");
+    v("bounds_max_m", s.bounds_max_m, "m", "... and to this upper corner");
     v("horizon_length_m", s.horizon_length_m, "m", "the second polytope's seed reaches this far along the path");
     v("min_axis_m", s.min_axis_m, "m", "lower clamp of the seed ellipsoid's axes");
     v("unknown_is_free", s.unknown_is_free, "-", "unknown cells do not block the second seed's visibility");
