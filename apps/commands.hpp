@@ -10,4 +10,7 @@ void AddSceneCommands(CLI::App& app);
 // `dynfly eval-track`, `dynfly eval-detect`.
 void AddEvalCommands(CLI::App& app);
 
+// `dynfly qp`.
+void AddControlCommands(CLI::App& app);
+
 }  // namespace dynfly::apps

@@ -4,6 +4,7 @@ add_subdirectory(io)
 add_subdirectory(detect)
 add_subdirectory(track)
 add_subdirectory(map)
+add_subdirectory(control)
 add_subdirectory(plan)
 add_subdirectory(bench)
 # find_package(dynfly) from an installed tree (skipped under sanitizers: the consumer is not instrumented).
