@@ -10,6 +10,8 @@ void AddSceneCommands(CLI::App& app);
 // `dynfly eval-track`, `dynfly eval-detect`.
 void AddEvalCommands(CLI::App& app);
 
+// `dynfly run`, `dynfly bench`.
+void AddFlightCommands(CLI::App& app);
 // `dynfly qp`.
 void AddControlCommands(CLI::App& app);
 

@@ -11,6 +11,7 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", "dynfly 0.1.0");
   dynfly::apps::AddSceneCommands(app);
   dynfly::apps::AddEvalCommands(app);
+  dynfly::apps::AddFlightCommands(app);
   dynfly::apps::AddControlCommands(app);
   try {
     app.parse(argc, argv);

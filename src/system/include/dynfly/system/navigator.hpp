@@ -1,0 +1,147 @@
+// The Navigator (spec 00 "the pipeline", spec 40 section 6): one object that takes sensor
+// frames and odometry and returns rate-thrust commands, wiring
+//   detect -> (static points) map static layer, (dynamic points) track -> map dynamic layer
+//   -> front end (A* + pruning, when the remaining path collides, there is none, or the goal
+//      changed) -> back end at 100 Hz (reference sampling, corridor from static points, MPC with
+//      the dynamic cost, differential flatness).
+// It knows nothing of the simulator. Planner configurations (spec 40 "baselines"):
+//   dynipc         the full system;
+//   ipc            IPC's original behaviour: no detection or tracking, every point goes into
+//                  the static layer, no dynamic layer, no dynamic cost;
+//   dynipc-oracle  the full planner fed with ground-truth labels and object states (the caller
+//                  passes them with the frame), to separate perception errors from planning ones.
+// Never throws after construction: bad input is refused with a Status, and Tick always returns
+// a finite command within the vehicle's limits (a hover when nothing better is known).
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "dynfly/control/flatness.hpp"
+#include "dynfly/control/mpc.hpp"
+#include "dynfly/core/obstacle.hpp"
+#include "dynfly/core/point_cloud.hpp"
+#include "dynfly/core/state.hpp"
+#include "dynfly/detect/detector.hpp"
+#include "dynfly/map/occupancy_map.hpp"
+#include "dynfly/plan/astar.hpp"
+#include "dynfly/plan/corridor.hpp"
+#include "dynfly/track/tracker.hpp"
+
+namespace dynfly::system {
+
+enum class Planner : std::uint8_t { kDynIpc = 0, kIpc, kDynIpcOracle };
+const char* ToString(Planner p);
+// "dynipc", "ipc", "dynipc-oracle"; throws dynfly::Error naming the value otherwise.
+Planner ParsePlanner(const std::string& name);
+
+struct NavigatorOptions {
+  Planner planner = Planner::kDynIpc;
+  std::string detector_preset = "depth_camera";  // detect preset of the sensor (docs/detect.md)
+  detect::DetectorOptions detector = detect::DetectorOptions::Preset("depth_camera");
+  track::TrackerOptions tracker;
+  map::MapOptions map;
+  plan::SearchOptions search;
+  plan::CorridorOptions corridor;
+  control::MpcOptions mpc;
+  double reference_speed_mps = 3.0;     // speed of the MPC reference along the path; the scene's reference_speed_mps
+  double mass_kg = 1.5;                 // for collective thrust; spec 10 vehicle
+  double max_thrust_n = 4.0 * 1.5 * kGravityMps2;  // thrust-to-weight 4; spec 10
+  double max_body_rate_radps = 10.0;    // command saturation; spec 10 vehicle
+  double goal_tolerance_m = 0.5;        // at the goal the reference is the goal itself
+  double replan_period_s = 0.0;         // also replan at least this often (0: only when needed); our choice
+  int reference_lead_steps = 1;         // reference n is the path point at t + n dt (docs/system.md); spec 40 reads 0
+  double retry_period_s = 0.2;          // after a failed search, retry at most this often; our choice
+  double yaw_rate_max_radps = 2.0;      // yaw follows the path at most this fast; our choice
+  double attitude_gain_per_s = 4.0;     // rate-mode attitude feedback to the flat attitude; our choice
+
+  Status Validate() const;
+};
+
+// Per-stage compute times of the last frame / tick [ms] (steady clock, one thread).
+struct StageTimes {
+  double detect_ms = 0.0, track_ms = 0.0, map_ms = 0.0, astar_ms = 0.0;  // frame stages
+  double corridor_ms = 0.0, qp_ms = 0.0, mpc_ms = 0.0, flatness_ms = 0.0;  // tick stages (qp inside mpc)
+};
+
+struct NavigatorStats {
+  std::uint64_t frames = 0, ticks = 0, replans = 0, astar_failures = 0, qp_failures = 0, holds = 0;
+  std::uint64_t refused_frames = 0;
+  std::string last_error;               // the last refused input
+};
+
+class Navigator {
+ public:
+  // Throws dynfly::Error on invalid options.
+  explicit Navigator(const NavigatorOptions& options);
+  ~Navigator();
+
+  void SetGoal(const Eigen::Vector3d& goal_W);
+  // The latest odometry (pose, velocity at its time). Refused if not finite or going back.
+  Status OnOdometry(const Odometry& odom);
+  // One sensor frame: points in S, T_WS the sensor pose at the stamp. For dynipc-oracle the
+  // caller passes per-point truth labels (truth_dynamic, aligned with the points) and the true
+  // object states as tracks; the other planners ignore them.
+  Status OnFrame(const PointCloud& cloud, const Pose& T_WS, const std::vector<std::uint8_t>* truth_dynamic = nullptr,
+                 const std::vector<TrackedObstacle>* truth_tracks = nullptr);
+  // The 100 Hz back end at time t_s (>= the last odometry's time). Never throws.
+  RateThrustCommand Tick(double t_s);
+
+  // What the last frame and tick produced (for the replay and the tests).
+  const std::vector<PointLabel>& last_labels() const { return labels_; }
+  const std::vector<TrackedObstacle>& tracks() const { return tracks_; }
+  const plan::Path& path() const { return path_; }
+  const plan::Corridor& corridor() const { return corridor_; }
+  const std::vector<Eigen::Vector3d>& reference() const { return reference_; }
+  const control::MpcResult& mpc_result() const { return mpc_result_; }
+  const SampledTrajectory& mpc_plan() const { return mpc_->plan(); }
+  const plan::SearchResult& last_search() const { return search_; }
+  const map::OccupancyMap& map() const { return *map_; }
+  const StageTimes& frame_times() const { return frame_times_; }
+  const StageTimes& tick_times() const { return tick_times_; }
+  const NavigatorStats& stats() const { return stats_; }
+  const NavigatorOptions& options() const { return options_; }
+  bool has_odometry() const { return has_odom_; }
+
+ private:
+  void FrontEnd(double t_s);
+  RateThrustCommand Hover(double t_s) const;
+  RateThrustCommand Flatness(double t_s, const Eigen::Vector3d& a_W, const Eigen::Vector3d& j_W, double yaw, double yaw_rate);
+
+  NavigatorOptions options_;
+  std::unique_ptr<detect::MovingPointDetector> detector_;
+  std::unique_ptr<track::Tracker> tracker_;
+  std::unique_ptr<map::OccupancyMap> map_;
+  std::unique_ptr<plan::AStar> astar_;
+  std::unique_ptr<plan::CorridorBuilder> corridor_builder_;
+  std::unique_ptr<control::Mpc> mpc_;
+  control::FlatnessOptions flatness_options_;
+
+  bool has_goal_ = false, goal_changed_ = false, has_odom_ = false;
+  Eigen::Vector3d goal_W_ = Eigen::Vector3d::Zero();
+  Odometry odom_;
+  double last_replan_s_ = -1e9;
+  Eigen::Vector3d last_a_cmd_W_ = Eigen::Vector3d::Zero();
+  double yaw_ref_ = 0.0;
+  bool yaw_init_ = false;
+  double last_tick_s_ = -1e9;
+
+  // Scratch reused across frames and ticks.
+  detect::FrameLabels frame_labels_;
+  std::vector<PointLabel> labels_;
+  std::vector<Eigen::Vector3f> static_W_, dynamic_W_;
+  std::vector<TrackedObstacle> tracks_;
+  plan::SearchResult search_;
+  plan::Path path_, pruned_;
+  plan::Corridor corridor_;
+  std::vector<Eigen::Vector3d> reference_;
+  std::vector<int> step_polytope_;
+  control::MpcInput mpc_input_;
+  control::MpcResult mpc_result_;
+  StageTimes frame_times_, tick_times_;
+  NavigatorStats stats_;
+};
+
+}  // namespace dynfly::system

@@ -1,0 +1,286 @@
+#include "dynfly/system/navigator.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "dynfly/core/time.hpp"
+#include "dynfly/control/flatness.hpp"
+#include "dynfly/plan/path.hpp"
+
+namespace dynfly::system {
+
+const char* ToString(Planner p) {
+  switch (p) {
+    case Planner::kDynIpc: return "dynipc";
+    case Planner::kIpc: return "ipc";
+    case Planner::kDynIpcOracle: return "dynipc-oracle";
+  }
+  return "unknown";
+}
+
+Planner ParsePlanner(const std::string& name) {
+  if (name == "dynipc") return Planner::kDynIpc;
+  if (name == "ipc") return Planner::kIpc;
+  if (name == "dynipc-oracle") return Planner::kDynIpcOracle;
+  throw Error("unknown planner '" + name + "' (dynipc, ipc, dynipc-oracle)");
+}
+
+Status NavigatorOptions::Validate() const {
+  for (const Status& s : {detector.Validate(), tracker.Validate(), map.Validate(), search.Validate(), corridor.Validate(),
+                          mpc.Validate()}) {
+    if (!s.ok()) return s;
+  }
+  return check::First({check::InRange("reference_speed_mps", reference_speed_mps, 0.01, 50.0),
+                       check::Positive("mass_kg", mass_kg), check::Positive("max_thrust_n", max_thrust_n),
+                       check::Positive("max_body_rate_radps", max_body_rate_radps),
+                       check::NonNegative("goal_tolerance_m", goal_tolerance_m),
+                       check::NonNegative("replan_period_s", replan_period_s),
+                       check::NonNegative("retry_period_s", retry_period_s),
+                       check::InRange("reference_lead_steps", reference_lead_steps, 0, 10),
+                       check::Positive("yaw_rate_max_radps", yaw_rate_max_radps),
+                       check::NonNegative("attitude_gain_per_s", attitude_gain_per_s)});
+}
+
+Navigator::Navigator(const NavigatorOptions& options) : options_(options) {
+  options_.Validate().ThrowIfError("NavigatorOptions");
+  if (options_.planner == Planner::kDynIpc) detector_ = std::make_unique<detect::MovingPointDetector>(options_.detector);
+  tracker_ = std::make_unique<track::Tracker>(options_.tracker);
+  map_ = std::make_unique<map::OccupancyMap>(options_.map);
+  astar_ = std::make_unique<plan::AStar>(*map_, options_.search);
+  corridor_builder_ = std::make_unique<plan::CorridorBuilder>(options_.corridor);
+  mpc_ = std::make_unique<control::Mpc>(options_.mpc);
+  flatness_options_.mass_kg = options_.mass_kg;
+  const int n = options_.mpc.horizon_steps;
+  mpc_input_.reference_W.resize(n);
+  mpc_input_.corridor.resize(n);
+  mpc_input_.obstacles_W.resize(n);
+  for (auto& c : mpc_input_.corridor) c.reserve(64);
+  for (auto& o : mpc_input_.obstacles_W) o.reserve(16);
+}
+
+Navigator::~Navigator() = default;
+
+void Navigator::SetGoal(const Eigen::Vector3d& goal_W) {
+  if (!goal_W.allFinite()) return;
+  goal_changed_ = !has_goal_ || (goal_W - goal_W_).norm() > 1e-9;
+  goal_W_ = goal_W;
+  has_goal_ = true;
+}
+
+Status Navigator::OnOdometry(const Odometry& odom) {
+  if (!std::isfinite(odom.t_s) || !odom.T_WB.AllFinite() || !odom.v_WB_W.allFinite()) {
+    return Status::Invalid("odometry: non-finite time, pose or velocity");
+  }
+  if (has_odom_ && odom.t_s < odom_.t_s) {
+    return Status::Invalid("odometry: time went backwards (" + FormatFieldValue(odom.t_s) + " < " + FormatFieldValue(odom_.t_s) + ")");
+  }
+  odom_ = odom;
+  has_odom_ = true;
+  return map_->SetRobotPosition(odom.T_WB.p);
+}
+
+Status Navigator::OnFrame(const PointCloud& cloud, const Pose& T_WS, const std::vector<std::uint8_t>* truth_dynamic,
+                          const std::vector<TrackedObstacle>* truth_tracks) {
+  const auto refuse = [&](Status s) {
+    ++stats_.refused_frames;
+    stats_.last_error = s.message();
+    return s;
+  };
+  if (!has_odom_) return refuse(Status::Invalid("frame before the first odometry"));
+  if (!T_WS.AllFinite()) return refuse(Status::Invalid("frame: non-finite sensor pose"));
+  const bool oracle = options_.planner == Planner::kDynIpcOracle;
+  if (oracle && (truth_dynamic == nullptr || truth_tracks == nullptr || truth_dynamic->size() != cloud.size())) {
+    return refuse(Status::Invalid("dynipc-oracle needs per-point truth labels and true object states with every frame"));
+  }
+  frame_times_ = StageTimes{};
+  const double t = cloud.stamp_s;
+
+  // Perception: labels per point.
+  SteadyTimer timer;
+  labels_.assign(cloud.size(), PointLabel::kStatic);
+  if (options_.planner == Planner::kDynIpc) {
+    const Status s = detector_->Detect(t, T_WS, cloud.points, frame_labels_);
+    if (!s.ok()) return refuse(s);
+    labels_ = frame_labels_.final_labels(options_.detector.frame_out);
+  } else if (oracle) {
+    for (std::size_t i = 0; i < cloud.size(); ++i) labels_[i] = (*truth_dynamic)[i] ? PointLabel::kDynamic : PointLabel::kStatic;
+  }
+  frame_times_.detect_ms = timer.ElapsedMs();
+
+  static_W_.clear();
+  dynamic_W_.clear();
+  const Eigen::Matrix3f R = T_WS.R().cast<float>();
+  const Eigen::Vector3f p = T_WS.p.cast<float>();
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    const Point& q = cloud.points[i];
+    if (!std::isfinite(q.x) || !std::isfinite(q.y) || !std::isfinite(q.z)) continue;
+    const Eigen::Vector3f w = R * q.xyz() + p;
+    (labels_[i] == PointLabel::kDynamic ? dynamic_W_ : static_W_).push_back(w);
+  }
+
+  // Tracking and prediction.
+  timer.Restart();
+  if (options_.planner == Planner::kDynIpc) {
+    const Status s = tracker_->Update(t, dynamic_W_, &T_WS.p);
+    if (!s.ok()) return refuse(s);
+    tracks_ = tracker_->ConfirmedTracks();
+  } else if (oracle) {
+    tracks_ = *truth_tracks;
+  } else {
+    tracks_.clear();
+  }
+  frame_times_.track_ms = timer.ElapsedMs();
+
+  // Map: static layer from static points; dynamic layer from the predictions.
+  timer.Restart();
+  Status s = map_->InsertStaticPoints(T_WS.p, static_W_);
+  if (s.ok() && options_.planner != Planner::kIpc) s = map_->UpdateDynamic(tracks_, t);
+  frame_times_.map_ms = timer.ElapsedMs();
+  if (!s.ok()) return refuse(s);
+  ++stats_.frames;
+
+  timer.Restart();
+  FrontEnd(t);
+  frame_times_.astar_ms = timer.ElapsedMs();
+  return Status::Ok();
+}
+
+void Navigator::FrontEnd(double t_s) {
+  if (!has_goal_ || !has_odom_) return;
+  const Eigen::Vector3d p = odom_.T_WB.p;
+  const map::UnknownIs unknown = options_.search.unknown();
+  bool need = path_.empty() || goal_changed_;
+  if (!need) {
+    const plan::PathProjection proj = plan::ProjectOntoPath(path_, p);
+    need = !plan::CheckPath(*map_, path_, proj.s_m, unknown).free;
+    // The local goal was on the window border: replan when the robot has come near it.
+    need = need || (search_.goal_projected && (path_.back() - p).norm() < 0.5 * options_.map.window_size_m.minCoeff() * 0.5);
+  }
+  if (!need && options_.replan_period_s > 0.0 && t_s - last_replan_s_ >= options_.replan_period_s) need = true;
+  // After a failed search, retry at most every retry_period_s (an exhausted window costs the
+  // whole window) unless the goal changed.
+  if (need && path_.empty() && !goal_changed_ && search_.status != plan::SearchStatus::kFound &&
+      t_s - last_replan_s_ < options_.retry_period_s) {
+    need = false;
+  }
+  if (!need) return;
+  goal_changed_ = false;
+  last_replan_s_ = t_s;
+  ++stats_.replans;
+  astar_->Search(p, goal_W_, search_);
+  if (search_.status != plan::SearchStatus::kFound) {
+    ++stats_.astar_failures;
+    path_.clear();  // no safe path: the back end holds position
+    return;
+  }
+  plan::PrunePath(*map_, search_.path, unknown, pruned_);
+  path_.swap(pruned_);
+}
+
+RateThrustCommand Navigator::Hover(double t_s) const {
+  RateThrustCommand c;
+  c.t_s = t_s;
+  c.thrust_n = std::min(options_.mass_kg * kGravityMps2, options_.max_thrust_n);
+  return c;
+}
+
+RateThrustCommand Navigator::Flatness(double t_s, const Eigen::Vector3d& a_W, const Eigen::Vector3d& j_W, double yaw,
+                                      double yaw_rate) {
+  control::FlatInput in;
+  in.a_W = a_W;
+  in.j_W = j_W;
+  in.v_W = odom_.v_WB_W;
+  in.yaw_rad = yaw;
+  in.yaw_rate_radps = yaw_rate;
+  const control::FlatOutput out = control::Flatness(in, odom_.T_WB.q, flatness_options_);
+  RateThrustCommand c = control::ToRateThrustCommand(out, t_s);
+  // The autopilot is in rate mode: the flat rates are feedforward, and the attitude error to
+  // the flat attitude is fed back (w -= k * rotation vector of R_des^T R), or the attitude
+  // would drift away from the one the MPC's acceleration needs.
+  const Eigen::AngleAxisd err(out.q_WB.conjugate() * odom_.T_WB.q);
+  c.w_cmd_B -= options_.attitude_gain_per_s * err.angle() * err.axis();
+  c.thrust_n = std::clamp(c.thrust_n, 0.0, options_.max_thrust_n);
+  for (int k = 0; k < 3; ++k) c.w_cmd_B[k] = std::clamp(c.w_cmd_B[k], -options_.max_body_rate_radps, options_.max_body_rate_radps);
+  if (!c.AllFinite()) return Hover(t_s);
+  return c;
+}
+
+RateThrustCommand Navigator::Tick(double t_s) {
+  tick_times_ = StageTimes{};
+  ++stats_.ticks;
+  if (!has_odom_ || !std::isfinite(t_s)) {
+    ++stats_.holds;
+    return Hover(std::isfinite(t_s) ? t_s : 0.0);
+  }
+  const Eigen::Vector3d p = odom_.T_WB.p;
+  const int n = options_.mpc.horizon_steps;
+  const double dt = options_.mpc.step_s;
+
+  // Reference: along the path; at the goal (or with no path) the current position or goal.
+  SteadyTimer timer;
+  const bool at_goal = has_goal_ && (goal_W_ - p).norm() <= options_.goal_tolerance_m;
+  plan::Path hold_path;
+  if (at_goal) {
+    reference_.assign(n, goal_W_);
+  } else if (path_.empty()) {
+    reference_.assign(n, p);
+  } else {
+    // Reference point n is where the robot should be at t + n dt; with lead 0 the first is the
+    // robot's own projection (spec 40), with lead k the points start k steps ahead.
+    plan::SampleReference(path_, p, options_.reference_speed_mps, dt, n + options_.reference_lead_steps, reference_);
+    reference_.erase(reference_.begin(), reference_.begin() + options_.reference_lead_steps);
+  }
+  // Corridor from static points, around the path (or the robot alone).
+  if (path_.empty() || at_goal) {
+    const plan::Path here = {p, reference_.back()};
+    corridor_builder_->BuildAlongPath(*map_, here, p, corridor_);
+  } else {
+    corridor_builder_->BuildAlongPath(*map_, path_, p, corridor_);
+  }
+  corridor_.AssignSteps(reference_, step_polytope_);
+  tick_times_.corridor_ms = timer.ElapsedMs();
+
+  // MPC input.
+  mpc_input_.t_s = t_s;
+  mpc_input_.p_W = p;
+  mpc_input_.v_W = odom_.v_WB_W;
+  mpc_input_.a_W = last_a_cmd_W_;
+  for (int k = 0; k < n; ++k) {
+    mpc_input_.reference_W[k] = reference_[k];
+    auto& rows = mpc_input_.corridor[k];
+    rows.clear();
+    if (corridor_.count > 0) {
+      const plan::Polytope& poly = corridor_.polytopes[std::min(step_polytope_[k], corridor_.count - 1)];
+      for (const plan::HalfSpace& h : poly.planes) rows.push_back({h.n, h.d});
+    }
+    auto& obs = mpc_input_.obstacles_W[k];
+    obs.clear();
+    if (options_.planner != Planner::kIpc) {
+      const double tk = t_s + (k + 1) * dt;
+      for (const TrackedObstacle& tr : tracks_) obs.push_back(tr.prediction.Position(tk));
+    }
+  }
+  mpc_result_ = mpc_->Solve(mpc_input_);
+  tick_times_.mpc_ms = mpc_result_.total_us / 1000.0;
+  tick_times_.qp_ms = mpc_result_.qp_solve_us / 1000.0;
+  if (mpc_result_.status != control::MpcStatus::kOptimal) ++stats_.qp_failures;
+  if (mpc_result_.status == control::MpcStatus::kHold) ++stats_.holds;
+
+  // Yaw along the path (towards the reference's end), rate limited.
+  timer.Restart();
+  if (!yaw_init_) {
+    yaw_ref_ = odom_.T_WB.Yaw();
+    yaw_init_ = true;
+  }
+  const double tick_dt = last_tick_s_ > -1e8 ? std::clamp(t_s - last_tick_s_, 0.0, 0.1) : 0.0;
+  const control::YawReference yaw = control::YawAlongPath(reference_.back() - p, yaw_ref_, tick_dt, options_.yaw_rate_max_radps, 0.3);
+  yaw_ref_ = yaw.yaw_rad;
+  last_tick_s_ = t_s;
+  const control::MpcCommand& mc = mpc_result_.command;
+  last_a_cmd_W_ = mc.a_W;
+  const RateThrustCommand cmd = Flatness(t_s, mc.a_W, mc.j_W, yaw.yaw_rad, yaw.yaw_rate_radps);
+  tick_times_.flatness_ms = timer.ElapsedMs();
+  return cmd;
+}
+
+}  // namespace dynfly::system

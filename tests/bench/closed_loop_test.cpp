@@ -1,0 +1,190 @@
+// Short deterministic closed-loop trials (simulator + Navigator), checked against the
+// simulator's ground truth. Small scenes, a small depth image, a few seconds each.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "dynfly/bench/campaign.hpp"
+#include "dynfly/bench/replay.hpp"
+#include "dynfly/bench/trial.hpp"
+#include "dynfly/sim/scene.hpp"
+
+namespace dynfly::bench {
+namespace {
+
+// A scene with the given extra YAML (static objects, moving objects), 12 m long.
+sim::Scene MakeScene(const std::string& name, const std::string& extra, double time_limit_s = 14.0) {
+  const std::string yaml = "name: " + name +
+                           "\n"
+                           "start: [0, 0, 1.5]\n"
+                           "goal: [12, 0, 1.5]\n"
+                           "goal_tolerance_m: 0.5\n"
+                           "time_limit_s: " +
+                           std::to_string(time_limit_s) +
+                           "\n"
+                           "bounds_min: [-3, -6, 0]\n"
+                           "bounds_max: [16, 6, 5]\n"
+                           "ground: true\n"
+                           "reference_speed_mps: 2.5\n"
+                           "sensor: {type: depth_camera, rate_hz: 30, width_px: 80, height_px: 60}\n" +
+                           extra;
+  return sim::ParseScene(yaml, name);
+}
+
+TEST(ClosedLoop, EmptySceneReachesTheGoal) {
+  const sim::Scene scene = MakeScene("empty", "");
+  TrialOptions o;
+  const TrialResult r = RunTrial(scene, o);
+  EXPECT_TRUE(r.success) << r.reason;
+  EXPECT_EQ(r.outcome, sim::Outcome::kSuccess);
+  // The end point is within the goal tolerance (simulator truth), and it took a plausible time.
+  EXPECT_LT((r.end_p_W - scene.goal_W).norm(), scene.goal_tolerance_m + 1e-9);
+  EXPECT_GT(r.t_flight_s, 12.0 / 4.0);
+  EXPECT_LT(r.t_flight_s, 12.0);
+  EXPECT_LE(r.v_max_mps, 4.0 * std::sqrt(3.0) + 0.1);
+  EXPECT_GT(r.frames, 50u);
+  EXPECT_EQ(r.refused_frames, 0u);
+}
+
+TEST(ClosedLoop, AWallItCannotPassStopsItWithoutACollision) {
+  // A wall across the whole flying volume at x = 6: no path exists; the vehicle must hold
+  // (the trial times out), never touch it.
+  const sim::Scene scene = MakeScene("wall", "static:\n  - {type: box, size: [0.4, 14, 6], center: [6, 0, 3]}\n", 8.0);
+  TrialOptions o;
+  const TrialResult r = RunTrial(scene, o);
+  EXPECT_EQ(r.outcome, sim::Outcome::kTimeout) << r.reason;
+  EXPECT_FALSE(r.success);
+  EXPECT_GT(r.min_static_clearance_m, 0.25);
+  EXPECT_LT(r.end_p_W.x(), 6.0 - 0.2 - 0.25);
+  EXPECT_GT(r.astar_failures, 0u);
+  EXPECT_FALSE(r.reason.empty());
+}
+
+TEST(ClosedLoop, AvoidsASingleCrossingBall) {
+  // A ball crossing the flight line at x = 6 when the vehicle gets there.
+  const sim::Scene scene = MakeScene(
+      "ball", "moving:\n  - name: ball\n    shape: {type: sphere, radius: 0.3}\n"
+              "    motion: {model: linear, start: [6, -5, 1.5], velocity: [0, 2, 0], start_time_s: 0.5}\n");
+  for (const char* planner : {"dynipc", "dynipc-oracle"}) {
+    TrialOptions o;
+    o.planner = system::ParsePlanner(planner);
+    const TrialResult r = RunTrial(scene, o);
+    EXPECT_TRUE(r.success) << planner << ": " << r.reason;
+    EXPECT_GT(r.min_moving_clearance_m, 0.25) << planner;
+  }
+}
+
+TEST(ClosedLoop, SameSeedSameResult) {
+  const sim::Scene scene = MakeScene(
+      "ball2", "moving:\n  - name: ball\n    shape: {type: sphere, radius: 0.3}\n"
+               "    motion: {model: linear, start: [6, -5, 1.5], velocity: [0, 2, 0], start_time_s: 0.5}\n",
+      4.0);
+  TrialOptions o;
+  o.seed = 7;
+  const TrialResult a = RunTrial(scene, o), b = RunTrial(scene, o);
+  EXPECT_EQ(a.outcome, b.outcome);
+  EXPECT_EQ(a.t_flight_s, b.t_flight_s);
+  ASSERT_EQ(a.trajectory.size(), b.trajectory.size());
+  for (std::size_t i = 0; i < a.trajectory.size(); ++i) {
+    ASSERT_EQ(a.trajectory[i].T_WB.p, b.trajectory[i].T_WB.p) << "state " << i;
+  }
+  EXPECT_EQ(a.det_tp, b.det_tp);
+  EXPECT_EQ(a.replans, b.replans);
+}
+
+TEST(ClosedLoop, IpcUsesNoDynamicLayerAndNoDynamicCost) {
+  const sim::Scene scene = MakeScene(
+      "ball3", "moving:\n  - name: ball\n    shape: {type: sphere, radius: 0.3}\n"
+               "    motion: {model: linear, start: [4, -2, 1.5], velocity: [0, 1, 0], start_time_s: 0.0}\n",
+      3.0);
+  std::size_t dynamic_cells_ipc = 0, dynamic_cells_oracle = 0, obstacle_terms_ipc = 0, obstacle_terms_oracle = 0, labelled = 0;
+  for (const char* planner : {"ipc", "dynipc-oracle"}) {
+    TrialOptions o;
+    o.planner = system::ParsePlanner(planner);
+    const bool ipc = std::string(planner) == "ipc";
+    RunTrial(scene, o, [&](const sim::Simulator&, const system::Navigator& nav, const sim::SensorFrame*, const RateThrustCommand&) {
+      const std::size_t cells = nav.map().stats().dynamic_cells;
+      const std::size_t terms = static_cast<std::size_t>(nav.mpc_result().obstacle_terms);
+      (ipc ? dynamic_cells_ipc : dynamic_cells_oracle) += cells;
+      (ipc ? obstacle_terms_ipc : obstacle_terms_oracle) += terms;
+      if (ipc) {
+        for (PointLabel l : nav.last_labels()) labelled += l == PointLabel::kDynamic;
+        EXPECT_TRUE(nav.tracks().empty());
+      }
+    });
+  }
+  EXPECT_EQ(dynamic_cells_ipc, 0u);
+  EXPECT_EQ(obstacle_terms_ipc, 0u);
+  EXPECT_EQ(labelled, 0u);
+  // The oracle, on the same scene, does use both (so the zeros above are not vacuous).
+  EXPECT_GT(dynamic_cells_oracle, 0u);
+  EXPECT_GT(obstacle_terms_oracle, 0u);
+}
+
+TEST(ClosedLoop, MetricsFollowTheSpec) {
+  // T_flight over successful trials only; failures listed with seed and reason.
+  TrialResult ok1, ok2, bad;
+  ok1.scene = ok2.scene = bad.scene = "s";
+  ok1.planner = ok2.planner = bad.planner = "dynipc";
+  ok1.success = ok2.success = true;
+  ok1.outcome = ok2.outcome = sim::Outcome::kSuccess;
+  ok1.t_flight_s = 10.0;
+  ok2.t_flight_s = 12.0;
+  ok1.v_max_mps = 4.0;
+  ok2.v_max_mps = 3.0;
+  bad.outcome = sim::Outcome::kCollisionMoving;
+  bad.t_flight_s = 2.0;
+  bad.v_max_mps = 5.0;
+  bad.seed = 9;
+  bad.reason = "collision with moving object 1";
+  ok1.times.perception = {1.0, 3.0};
+  bad.times.perception = {5.0};
+  ok1.min_static_clearance_m = ok2.min_static_clearance_m = 1.0;
+  ok1.min_moving_clearance_m = ok2.min_moving_clearance_m = 2.0;
+  bad.min_static_clearance_m = 0.8;
+  bad.min_moving_clearance_m = 0.2;
+  const CellSummary c = SummarizeCell({&ok1, &ok2, &bad});
+  EXPECT_EQ(c.trials, 3);
+  EXPECT_EQ(c.successes, 2);
+  EXPECT_NEAR(c.success_rate, 2.0 / 3.0, 1e-12);
+  EXPECT_NEAR(c.t_flight_s, 11.0, 1e-12);  // not 8: the failed trial does not count
+  EXPECT_NEAR(c.v_max_mps, 3.5, 1e-12);
+  EXPECT_NEAR(c.v_max_overall_mps, 5.0, 1e-12);
+  EXPECT_EQ(c.collisions_moving, 1);
+  EXPECT_NEAR(c.t_per_ms, 3.0, 1e-12);  // every frame of every trial
+  EXPECT_NEAR(c.min_clearance_m, 0.2, 1e-12);
+  ASSERT_EQ(c.failures.size(), 1u);
+  EXPECT_EQ(c.failures[0].first, 9u);
+  EXPECT_NE(c.failures[0].second.find("collision with moving object 1"), std::string::npos);
+}
+
+TEST(ClosedLoop, AFailingTrialReportsItsReasonAndTheReplayIsComplete) {
+  // A wall right ahead and too little time: the trial fails, says why, and the replay has a
+  // header, frame records and an end record.
+  const sim::Scene scene = MakeScene("short", "static:\n  - {type: box, size: [0.4, 14, 6], center: [3, 0, 3]}\n", 1.5);
+  TrialOptions o;
+  const std::string dir = (std::filesystem::temp_directory_path() / "dynfly_closed_loop_replay").string();
+  std::filesystem::remove_all(dir);
+  ReplayWriter replay(dir, scene, o, 200);
+  const TrialResult r = RunTrial(scene, o, replay.Observer());
+  replay.Finish(r);
+  EXPECT_FALSE(r.success);
+  EXPECT_EQ(r.outcome, sim::Outcome::kTimeout);
+  EXPECT_NE(r.reason.find("1.5"), std::string::npos) << r.reason;
+  std::ifstream in(replay.path());
+  std::string line, first, last;
+  int lines = 0;
+  while (std::getline(in, line)) {
+    if (lines++ == 0) first = line;
+    last = line;
+  }
+  EXPECT_NE(first.find("\"type\":\"header\""), std::string::npos);
+  EXPECT_NE(last.find("\"type\":\"end\""), std::string::npos);
+  EXPECT_EQ(static_cast<std::uint64_t>(lines), replay.records() + 2);
+  EXPECT_GT(replay.records(), 20u);
+  EXPECT_THROW(RunTrial(scene, TrialOptions{system::Planner::kDynIpc, 1, 0.01, "fast", {}}), Error);
+}
+
+}  // namespace
+}  // namespace dynfly::bench
