@@ -11,7 +11,6 @@ namespace dynfly::bench {
 system::NavigatorOptions NavigatorOptionsFor(const sim::Scene& scene, system::Planner planner) {
   system::NavigatorOptions o;
   o.planner = planner;
-  o.detector_preset = scene.sensor.type;
   o.detector = detect::DetectorOptions::Preset(scene.sensor.type);
   // The flight box: the scene's bounds less a margin, and a band above the ground by the
   // vehicle's size (at most 4 m up: higher flights are not what the scenes are about).

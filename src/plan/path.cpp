@@ -9,14 +9,13 @@ namespace {
 // A* moves the segment a -> b could be made of: the cells of a lattice line (every axis
 // advances by -1, 0 or +1 cells per step, the same number of steps), where the straight walk
 // would graze the corner cells of the diagonal moves.
-bool LatticeRunFree(const map::OccupancyMap& map, const Eigen::Vector3d& a, const Eigen::Vector3d& b, map::UnknownIs unknown,
-                    bool& is_lattice) {
+bool LatticeRunFree(const map::OccupancyMap& map, const Eigen::Vector3d& a, const Eigen::Vector3d& b, map::UnknownIs unknown) {
   const map::OccupancyMap::Cell ca = map.CellOf(a);
   const Eigen::Vector3i d = map.CellOf(b) - ca;
   const int steps = d.cwiseAbs().maxCoeff();
-  is_lattice = true;
-  for (int k = 0; k < 3; ++k) is_lattice = is_lattice && (d[k] == 0 || std::abs(d[k]) == steps);
-  if (!is_lattice) return false;
+  for (int k = 0; k < 3; ++k) {
+    if (d[k] != 0 && std::abs(d[k]) != steps) return false;  // not a lattice line
+  }
   const Eigen::Vector3i dir = d.cwiseSign();
   for (int t = 0; t <= steps; ++t) {
     if (map.Blocked(map::OccupancyMap::Cell(ca + t * dir), unknown)) return false;
@@ -28,8 +27,7 @@ bool LatticeRunFree(const map::OccupancyMap& map, const Eigen::Vector3d& a, cons
 
 bool SegmentFree(const map::OccupancyMap& map, const Eigen::Vector3d& a, const Eigen::Vector3d& b, map::UnknownIs unknown) {
   if (map.LineOfSight(a, b, unknown)) return true;
-  bool is_lattice = false;
-  return LatticeRunFree(map, a, b, unknown, is_lattice);
+  return LatticeRunFree(map, a, b, unknown);
 }
 
 void PrunePath(const map::OccupancyMap& map, const Path& path, map::UnknownIs unknown, Path& out) {

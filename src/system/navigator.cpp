@@ -153,8 +153,9 @@ void Navigator::FrontEnd(double t_s) {
   if (!need) {
     const plan::PathProjection proj = plan::ProjectOntoPath(path_, p);
     need = !plan::CheckPath(*map_, path_, proj.s_m, unknown).free;
-    // The local goal was on the window border: replan when the robot has come near it.
-    need = need || (search_.goal_projected && (path_.back() - p).norm() < 0.5 * options_.map.window_size_m.minCoeff() * 0.5);
+    // The local goal was on the window border: replan when the robot is within a quarter
+    // window of it.
+    need = need || (search_.goal_projected && (path_.back() - p).norm() < 0.25 * options_.map.window_size_m.minCoeff());
   }
   if (!need && options_.replan_period_s > 0.0 && t_s - last_replan_s_ >= options_.replan_period_s) need = true;
   // After a failed search, retry at most every retry_period_s (an exhausted window costs the
@@ -219,7 +220,6 @@ RateThrustCommand Navigator::Tick(double t_s) {
   // Reference: along the path; at the goal (or with no path) the current position or goal.
   SteadyTimer timer;
   const bool at_goal = has_goal_ && (goal_W_ - p).norm() <= options_.goal_tolerance_m;
-  plan::Path hold_path;
   if (at_goal) {
     reference_.assign(n, goal_W_);
   } else if (path_.empty()) {
@@ -232,8 +232,8 @@ RateThrustCommand Navigator::Tick(double t_s) {
   }
   // Corridor from static points, around the path (or the robot alone).
   if (path_.empty() || at_goal) {
-    const plan::Path here = {p, reference_.back()};
-    corridor_builder_->BuildAlongPath(*map_, here, p, corridor_);
+    here_.assign({p, reference_.back()});
+    corridor_builder_->BuildAlongPath(*map_, here_, p, corridor_);
   } else {
     corridor_builder_->BuildAlongPath(*map_, path_, p, corridor_);
   }

@@ -39,7 +39,6 @@ Planner ParsePlanner(const std::string& name);
 
 struct NavigatorOptions {
   Planner planner = Planner::kDynIpc;
-  std::string detector_preset = "depth_camera";  // detect preset of the sensor (docs/detect.md)
   detect::DetectorOptions detector = detect::DetectorOptions::Preset("depth_camera");
   track::TrackerOptions tracker;
   map::MapOptions map;
@@ -134,7 +133,7 @@ class Navigator {
   std::vector<Eigen::Vector3f> static_W_, dynamic_W_;
   std::vector<TrackedObstacle> tracks_;
   plan::SearchResult search_;
-  plan::Path path_, pruned_;
+  plan::Path path_, pruned_, here_;  // here_: the robot-to-reference segment when there is no path
   plan::Corridor corridor_;
   std::vector<Eigen::Vector3d> reference_;
   std::vector<int> step_polytope_;
