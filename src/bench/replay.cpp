@@ -1,12 +1,16 @@
 #include "dynfly/bench/replay.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <tuple>
 
 #include <nlohmann/json.hpp>
 
 namespace dynfly::bench {
 namespace {
+
+int FloorDiv(int a, int b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
 
 nlohmann::json V(const Eigen::Vector3d& v) {
   // Millimetre precision keeps the file small.
@@ -135,6 +139,29 @@ void ReplayWriter::WriteFrame(const sim::Simulator& sim, const system::Navigator
     corridor.push_back(planes);
   }
   j["corridor"] = corridor;
+  // The dynamic layer, coarsened to blocks of kDynBlock cells per axis (a block is listed when
+  // any of its cells is swept), at most kMaxDynBlocks of them, nearest to the vehicle first.
+  nav.map().DynamicCells(dyn_cells_);
+  const double res = nav.map().options().resolution_m;
+  dyn_blocks_.clear();
+  for (const map::OccupancyMap::Cell& c : dyn_cells_) {
+    dyn_blocks_.emplace_back(FloorDiv(c.x(), kDynBlock), FloorDiv(c.y(), kDynBlock), FloorDiv(c.z(), kDynBlock));
+  }
+  std::sort(dyn_blocks_.begin(), dyn_blocks_.end(),
+            [](const Eigen::Vector3i& a, const Eigen::Vector3i& b) { return std::tie(a.x(), a.y(), a.z()) < std::tie(b.x(), b.y(), b.z()); });
+  dyn_blocks_.erase(std::unique(dyn_blocks_.begin(), dyn_blocks_.end()), dyn_blocks_.end());
+  const double block_m = res * kDynBlock;
+  if (dyn_blocks_.size() > kMaxDynBlocks) {
+    const Eigen::Vector3d p = s.T_WB.p / block_m;
+    std::nth_element(dyn_blocks_.begin(), dyn_blocks_.begin() + kMaxDynBlocks, dyn_blocks_.end(),
+                     [&](const Eigen::Vector3i& a, const Eigen::Vector3i& b) {
+                       return (a.cast<double>() - p).squaredNorm() < (b.cast<double>() - p).squaredNorm();
+                     });
+    dyn_blocks_.resize(kMaxDynBlocks);
+  }
+  nlohmann::json cells = nlohmann::json::array();
+  for (const Eigen::Vector3i& b : dyn_blocks_) cells.push_back({b.x(), b.y(), b.z()});
+  j["dyn"] = {{"res", block_m}, {"cells", cells}, {"swept_cells", dyn_cells_.size()}};
   nlohmann::json mpc = nlohmann::json::array();
   for (const TrajectorySample& p : nav.mpc_plan()) mpc.push_back(V(p.p_W));
   j["mpc"] = mpc;

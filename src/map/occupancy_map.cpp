@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <tuple>
 
 #include "dynfly/core/time.hpp"
 
@@ -557,16 +558,6 @@ Status OccupancyMap::InsertStaticPoints(const Eigen::Vector3d& origin_W, const s
   stats_.cells_visited = visited;
   // Apply: every touched cell once (misses_ lists them all), a hit winning over misses.
   stats_.cells_changed = 0;
-  const Eigen::Vector3i wmin = window_min_;
-  const auto global_of = [&](std::uint32_t li) {
-    const int lz = static_cast<int>(li % static_cast<std::uint32_t>(nz));
-    const int ly = static_cast<int>((li / static_cast<std::uint32_t>(nz)) % static_cast<std::uint32_t>(ny));
-    const int lx = static_cast<int>(li / static_cast<std::uint32_t>(nz * ny));
-    const Eigen::Vector3i lc(lx, ly, lz);
-    Cell c;
-    for (int a = 0; a < 3; ++a) c[a] = wmin[a] + Mod(lc[a] - window_min_local_[a], n_[a]);
-    return c;
-  };
   for (std::size_t k = 0; k < touched_count_; ++k) {
     const std::uint32_t li = misses_[k];
     const std::uint64_t bit = std::uint64_t{1} << (li & 63);
@@ -577,12 +568,35 @@ Status OccupancyMap::InsertStaticPoints(const Eigen::Vector3d& origin_W, const s
     log_odds_[li] = lo;
     const bool occ = lo >= l_occ_;
     if (occ != (occupied_[li] != 0)) {
-      SetOccupied(global_of(li), li, occ);
+      SetOccupied(GlobalOfLocal(li), li, occ);
       ++stats_.cells_changed;
     }
   }
   stats_.static_update_ms = timer.ElapsedMs();
   return Status::Ok();
+}
+
+OccupancyMap::Cell OccupancyMap::GlobalOfLocal(std::size_t li) const {
+  // Inverse of Local(): li = (lx * ny + ly) * nz + lz, then unwrap each axis from window_min.
+  const std::size_t nz = static_cast<std::size_t>(n_.z());
+  const std::size_t ny = static_cast<std::size_t>(n_.y());
+  const Eigen::Vector3i lc(static_cast<int>(li / (nz * ny)), static_cast<int>((li / nz) % ny), static_cast<int>(li % nz));
+  Cell c;
+  for (int a = 0; a < 3; ++a) c[a] = window_min_[a] + Mod(lc[a] - window_min_local_[a], n_[a]);
+  return c;
+}
+
+void OccupancyMap::DynamicCells(std::vector<Cell>& out) const {
+  out.clear();
+  for (const Run& r : marked_) {
+    for (std::size_t li = r.start; li < r.start + r.length; ++li) {
+      if (dynamic_[li] != 0) out.push_back(GlobalOfLocal(li));
+    }
+  }
+  std::sort(out.begin(), out.end(), [](const Cell& a, const Cell& b) {
+    return std::tie(a.x(), a.y(), a.z()) < std::tie(b.x(), b.y(), b.z());
+  });
+  out.erase(std::unique(out.begin(), out.end()), out.end());
 }
 
 void OccupancyMap::ClearDynamic() {

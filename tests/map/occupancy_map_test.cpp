@@ -1691,5 +1691,44 @@ TEST(OccupancyMapReview, InfiniteBoxBoundsStillBound) {
   EXPECT_EQ(out.size(), 1u);
 }
 
+
+TEST(OccupancyMapDynamic, DynamicCellsListsEveryMarkedCellOnceAfterSlides) {
+  // The replay's list of swept cells must be the layer itself, also where the ring buffer wraps
+  // and where two tracks overlap.
+  MapOptions o = SmallOptions(0.1);
+  OccupancyMap m(o);
+  std::mt19937_64 rng(7);
+  Eigen::Vector3d robot(0.05, 0.05, 0.05);
+  ASSERT_TRUE(m.SetRobotPosition(robot).ok());
+  std::vector<Cell> listed;
+  for (int step = 0; step < 6; ++step) {
+    robot += Eigen::Vector3d(0.37, -0.29, 0.41);
+    ASSERT_TRUE(m.SetRobotPosition(robot).ok());
+    std::vector<TrackedObstacle> tracks;
+    for (int i = 0; i < 3; ++i) tracks.push_back(RandomTrack(rng, Motion::kConstantVelocity, static_cast<std::uint32_t>(i + 1), 0.0));
+    tracks.push_back(tracks.front());  // an overlap: its cells must be listed once
+    tracks.back().id = 9;
+    for (TrackedObstacle& t : tracks) {  // keep them near the robot
+      t.prediction.coeffs[0] += robot;
+      t.box.center_W += robot;
+    }
+    ASSERT_TRUE(m.UpdateDynamic(tracks, 0.2).ok());
+    m.DynamicCells(listed);
+    std::set<std::int64_t> got;
+    for (const Cell& c : listed) got.insert(Key(c));
+    EXPECT_EQ(got.size(), listed.size()) << "step " << step << ": a cell listed twice";
+    std::set<std::int64_t> expect;
+    WindowIndex(m).ForEach([&](const Cell& c) {
+      if (m.DynamicOccupied(c)) expect.insert(Key(c));
+    });
+    EXPECT_GT(expect.size(), 0U) << "step " << step;
+    EXPECT_EQ(got, expect) << "step " << step;
+  }
+  ASSERT_GT(m.stats().slides, 0U);
+  m.ClearDynamic();
+  m.DynamicCells(listed);
+  EXPECT_TRUE(listed.empty());
+}
+
 }  // namespace
 }  // namespace dynfly::map

@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <fstream>
 #include <string>
+#include <vector>
 
 #include "dynfly/bench/trial.hpp"
 
@@ -34,6 +35,10 @@ class ReplayWriter {
   std::ofstream out_;
   int max_points_;
   std::uint64_t records_ = 0;
+  static constexpr int kDynBlock = 2;                // dynamic-layer cells per displayed block edge
+  static constexpr std::size_t kMaxDynBlocks = 4000;  // blocks per frame record
+  std::vector<map::OccupancyMap::Cell> dyn_cells_;   // reused buffers
+  std::vector<Eigen::Vector3i> dyn_blocks_;
 };
 
 }  // namespace dynfly::bench

@@ -110,6 +110,9 @@ class OccupancyMap {
   bool StaticOccupied(const Cell& c, UnknownIs unknown) const;     // raw
   bool StaticInflated(const Cell& c, UnknownIs unknown) const;     // within d_rad of an occupied cell
   bool DynamicOccupied(const Cell& c) const;
+  // Every cell of the dynamic layer, once each, sorted (for display and tests; allocates).
+  // Cost: the cells marked by the last update, plus a sort.
+  void DynamicCells(std::vector<Cell>& out) const;
   // Occupied in either layer (static inflated, or dynamic).
   bool Blocked(const Cell& c, UnknownIs unknown) const;
   bool Blocked(const Eigen::Vector3d& p_W, UnknownIs unknown) const;
@@ -144,6 +147,7 @@ class OccupancyMap {
 
  private:
   std::size_t Local(const Cell& c) const;  // c must be in the window
+  Cell GlobalOfLocal(std::size_t li) const;  // the inverse of Local
   template <class BlockedFn>
   bool Walk(const Eigen::Vector3d& a_W, const Eigen::Vector3d& b_W, UnknownIs unknown, BlockedFn blocked) const;
   void SetOccupied(const Cell& c, std::size_t li, bool occupied);
