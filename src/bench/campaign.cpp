@@ -67,6 +67,7 @@ std::string TrialSummaryJson(const TrialResult& r) {
   j["replans"] = r.replans;
   j["astar_failures"] = r.astar_failures;
   j["qp_failures"] = r.qp_failures;
+  j["corridor_drops"] = r.corridor_drops;
   j["holds"] = r.holds;
   j["refused_frames"] = r.refused_frames;
   j["latency_measured"] = r.latency_measured;
@@ -115,6 +116,7 @@ CellSummary SummarizeCell(const std::vector<const TrialResult*>& trials) {
     c.v_max_overall_mps = std::max(c.v_max_overall_mps, t->v_max_mps);
     c.min_clearance_m = std::min({c.min_clearance_m, t->min_static_clearance_m, t->min_moving_clearance_m});
     c.qp_failures += t->qp_failures;
+    c.corridor_drops += t->corridor_drops;
     c.ticks += t->ticks;
     tp += static_cast<double>(t->det_tp);
     fp += static_cast<double>(t->det_fp);
@@ -260,7 +262,9 @@ std::string FormatTable(const CampaignResult& r) {
   row("min clearance (m)", [&](const CellSummary& c) { return num(c.min_clearance_m, "%.2f"); });
   row("latency median / p99 (ms)", [&](const CellSummary& c) { return num(c.latency.median, "%.2f") + " / " + num(c.latency.p99, "%.2f"); });
   row("QP median / p99 (ms)", [&](const CellSummary& c) { return num(c.qp.median, "%.3f") + " / " + num(c.qp.p99, "%.3f"); });
-  row("QP failures / ticks", [&](const CellSummary& c) { return std::to_string(c.qp_failures) + " / " + std::to_string(c.ticks); });
+  row("QP fallbacks / corridor drops / ticks", [&](const CellSummary& c) {
+    return std::to_string(c.qp_failures) + " / " + std::to_string(c.corridor_drops) + " / " + std::to_string(c.ticks);
+  });
   row("detection IoU", [&](const CellSummary& c) { return c.planner == "ipc" ? std::string("--") : num(c.det_iou, "%.2f"); });
   return o.str();
 }
@@ -313,6 +317,7 @@ void WriteCampaign(const CampaignResult& r, const std::string& out_dir) {
     j["mean_speed_mps"] = c.mean_speed_mps;
     j["jerk_integral"] = c.jerk_integral;
     j["qp_failures"] = c.qp_failures;
+    j["corridor_drops"] = c.corridor_drops;
     j["ticks"] = c.ticks;
     j["detection"] = {{"iou", c.det_iou}, {"precision", c.det_precision}, {"recall", c.det_recall}};
     j["stages_ms"] = {{"detect", StatJson(c.detect)},     {"track", StatJson(c.track)},   {"map", StatJson(c.map)},
@@ -337,14 +342,14 @@ void WriteCampaign(const CampaignResult& r, const std::string& out_dir) {
 
   auto csv = open("trials.csv");
   csv << "scene,planner,seed,outcome,success,t_flight_s,v_max_mps,mean_speed_mps,path_length_m,min_static_clearance_m,"
-         "min_moving_clearance_m,t_per_ms,t_replan_ms,latency_median_ms,qp_failures,ticks,reason\n";
+         "min_moving_clearance_m,t_per_ms,t_replan_ms,latency_median_ms,qp_failures,corridor_drops,ticks,reason\n";
   for (const TrialResult& t : r.trials) {
     std::string reason = t.reason;
     std::replace(reason.begin(), reason.end(), '"', '\'');
     csv << t.scene << "," << t.planner << "," << t.seed << "," << sim::OutcomeName(t.outcome) << "," << (t.success ? 1 : 0) << ","
         << t.t_flight_s << "," << t.v_max_mps << "," << t.mean_speed_mps << "," << t.path_length_m << ","
         << t.min_static_clearance_m << "," << t.min_moving_clearance_m << "," << Summarize(t.times.perception).mean << ","
-        << Summarize(t.times.replan).mean << "," << Summarize(t.times.latency).median << "," << t.qp_failures << "," << t.ticks
+        << Summarize(t.times.replan).mean << "," << Summarize(t.times.latency).median << "," << t.qp_failures << "," << t.corridor_drops << "," << t.ticks
         << ",\"" << reason << "\"\n";
   }
   auto traj = open("trajectories.csv");

@@ -184,6 +184,7 @@ TrialResult RunTrial(const sim::Scene& scene, const TrialOptions& options, const
   r.astar_failures = ns.astar_failures;
   r.qp_failures = ns.qp_failures;
   r.holds = ns.holds;
+  r.corridor_drops = ns.corridor_drops;
   r.refused_frames = ns.refused_frames;
   return r;
 }

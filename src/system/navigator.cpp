@@ -263,6 +263,18 @@ RateThrustCommand Navigator::Tick(double t_s) {
   mpc_result_ = mpc_->Solve(mpc_input_);
   tick_times_.mpc_ms = mpc_result_.total_us / 1000.0;
   tick_times_.qp_ms = mpc_result_.qp_solve_us / 1000.0;
+  if (mpc_result_.status != control::MpcStatus::kOptimal && corridor_.count > 0 && options_.corridor_retry &&
+      mpc_result_.input.ok()) {
+    // The corridor rows contradict each other or the dynamics (typically where the reference
+    // passes from polytope 1 to 2 faster than the vehicle can follow). Rather than replaying
+    // the last plan open loop, track this tick's reference, which A* keeps d_rad clear of the
+    // static map, with the dynamic-obstacle cost and the limits alone.
+    for (auto& rows : mpc_input_.corridor) rows.clear();
+    mpc_result_ = mpc_->Solve(mpc_input_);
+    tick_times_.mpc_ms += mpc_result_.total_us / 1000.0;
+    tick_times_.qp_ms += mpc_result_.qp_solve_us / 1000.0;
+    if (mpc_result_.status == control::MpcStatus::kOptimal) ++stats_.corridor_drops;
+  }
   if (mpc_result_.status != control::MpcStatus::kOptimal) ++stats_.qp_failures;
   if (mpc_result_.status == control::MpcStatus::kHold) ++stats_.holds;
 

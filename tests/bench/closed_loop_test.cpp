@@ -186,5 +186,26 @@ TEST(ClosedLoop, AFailingTrialReportsItsReasonAndTheReplayIsComplete) {
   EXPECT_THROW(RunTrial(scene, TrialOptions{system::Planner::kDynIpc, 1, 0.01, "fast", {}}), Error);
 }
 
+TEST(ClosedLoop, AFailedCorridorQpIsSolvedAgainWithoutTheCorridor) {
+  // paper_scene2's clutter makes corridor QPs infeasible at polytope transitions. With the
+  // retry the command comes from a QP of the tick almost always; without it those ticks replay
+  // the last plan. The oracle planner keeps perception out of it.
+  sim::Scene scene = sim::LoadScene("paper_scene2");
+  scene.sensor.width_px = 80;
+  scene.sensor.height_px = 60;
+  scene.time_limit_s = 6.0;
+  TrialOptions with;
+  with.planner = system::Planner::kDynIpcOracle;
+  TrialOptions without = with;
+  without.configure = [](system::NavigatorOptions& o) { o.corridor_retry = false; };
+  const TrialResult a = RunTrial(scene, with);
+  const TrialResult b = RunTrial(scene, without);
+  EXPECT_EQ(b.corridor_drops, 0u);
+  ASSERT_GT(b.qp_failures, 0u) << "no corridor QP failed: the scene no longer exercises the retry";
+  EXPECT_GT(a.corridor_drops, 0u);
+  EXPECT_LT(a.qp_failures, b.qp_failures);
+  EXPECT_LE(a.qp_failures + a.corridor_drops, a.ticks);
+}
+
 }  // namespace
 }  // namespace dynfly::bench
