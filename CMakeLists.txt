@@ -9,6 +9,10 @@ endif()
 option(DYNFLY_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(DYNFLY_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(DYNFLY_BUILD_BENCHMARKS "Build the Google Benchmark targets" ON)
+# The browser viewer (viewer/, docs/viewer.md) is built with Node.js from the npm packages that
+# scripts/setup.sh installs, and embedded in the dynfly program. AUTO: when they are there.
+set(DYNFLY_VIEWER AUTO CACHE STRING "Embed the browser viewer in dynfly: AUTO, ON or OFF")
+set_property(CACHE DYNFLY_VIEWER PROPERTY STRINGS AUTO ON OFF)
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)

@@ -14,5 +14,7 @@ void AddEvalCommands(CLI::App& app);
 void AddFlightCommands(CLI::App& app);
 // `dynfly qp`.
 void AddControlCommands(CLI::App& app);
+// `dynfly view`.
+void AddViewCommand(CLI::App& app);
 
 }  // namespace dynfly::apps

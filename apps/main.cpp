@@ -13,6 +13,7 @@ int main(int argc, char** argv) {
   dynfly::apps::AddEvalCommands(app);
   dynfly::apps::AddFlightCommands(app);
   dynfly::apps::AddControlCommands(app);
+  dynfly::apps::AddViewCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

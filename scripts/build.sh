@@ -10,6 +10,6 @@ case "$flavour" in
   *) echo "build.sh: unknown flavour '$flavour' (release or asan)" >&2; exit 2 ;;
 esac
 export CCACHE_DIR=${CCACHE_DIR:-$root/.cache/ccache}
-cmake -S "$root" -B "$dir" -G Ninja "${flags[@]}" >/dev/null
+cmake -S "$root" -B "$dir" -G Ninja -DDYNFLY_VIEWER=ON "${flags[@]}" >/dev/null
 cmake --build "$dir" -- -j"$(nproc)" >&2
 echo "$dir"
