@@ -6,7 +6,8 @@ flavour=${1:-release}
 case "$flavour" in
   release) dir="$root/build"; flags=(-DCMAKE_BUILD_TYPE=Release) ;;
   # -O1 -g1: sanitizer builds keep line tables for their reports and compile much faster than -O2 -g.
-  asan) dir="$root/build-asan"; flags=(-DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g1 -DNDEBUG" -DDYNFLY_SANITIZE=ON) ;;
+  # No benchmark targets: their smoke runs belong to the Release build.
+  asan) dir="$root/build-asan"; flags=(-DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g1 -DNDEBUG" -DDYNFLY_SANITIZE=ON -DDYNFLY_BUILD_BENCHMARKS=OFF) ;;
   *) echo "build.sh: unknown flavour '$flavour' (release or asan)" >&2; exit 2 ;;
 esac
 export CCACHE_DIR=${CCACHE_DIR:-$root/.cache/ccache}

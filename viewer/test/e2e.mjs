@@ -496,16 +496,21 @@ async function main() {
     await page.click('#layer-points');
     const back = await glImage(page);
     check('inlined: clicking "Points" again restores the view', (await hookState(page)).layers.points === true && diffFraction(before, back) === 0);
-    for (const [k, name] of [
-      ['corridors', 'Corridors'],
-      ['world', 'World'],
-      ['mpc', 'MPC prediction'],
+    // The MPC plan often runs along the A* path and is drawn under it: it is compared with the
+    // path hidden, so the check does not depend on the flight.
+    for (const [k, name, hide] of [
+      ['corridors', 'Corridors', null],
+      ['world', 'World', null],
+      ['mpc', 'MPC prediction', 'path'],
     ]) {
+      if (hide) await page.click(`#layer-${hide}`);
+      const base = hide ? await glImage(page) : before;
       await page.click(`#layer-${k}`);
       const im = await glImage(page);
       const on = (await hookState(page)).layers[k];
       await page.click(`#layer-${k}`);
-      check(`inlined: toggling "${name}" changes the view`, on === false && diffFraction(before, im) > 0.0002, `${(diffFraction(before, im) * 100).toFixed(2)}% changed`);
+      if (hide) await page.click(`#layer-${hide}`);
+      check(`inlined: toggling "${name}" changes the view`, on === false && diffFraction(base, im) > 0.0002, `${(diffFraction(base, im) * 100).toFixed(2)}% changed`);
     }
     // truth colouring: only differs where detector and truth disagree, so compare point colours
     await page.click('#layer-truth');
