@@ -12,6 +12,7 @@
 
 import { spawn, spawnSync } from 'node:child_process';
 import { createServer } from 'node:http';
+import { connect } from 'node:net';
 import { mkdirSync, readFileSync, writeFileSync, existsSync, statSync, rmSync, readdirSync } from 'node:fs';
 import { dirname, join, resolve } from 'node:path';
 import { fileURLToPath, pathToFileURL } from 'node:url';
@@ -169,6 +170,25 @@ async function sourceServedByTest(viewerHtml, files) {
     url: `http://127.0.0.1:${server.address().port}/`,
     close: () => new Promise((r) => server.close(r)),
   };
+}
+
+/** Sends raw bytes to host:port and resolves with everything the server sent back before closing. */
+function rawExchange(port, bytes, timeoutMs = 15000) {
+  return new Promise((resolveRaw) => {
+    const sock = connect(port, '127.0.0.1');
+    const chunks = [];
+    const timer = setTimeout(() => {
+      sock.destroy();
+      resolveRaw({ text: Buffer.concat(chunks).toString('latin1'), timedOut: true });
+    }, timeoutMs);
+    sock.on('connect', () => sock.write(bytes));
+    sock.on('data', (d) => chunks.push(d));
+    sock.on('error', () => {});
+    sock.on('close', () => {
+      clearTimeout(timer);
+      resolveRaw({ text: Buffer.concat(chunks).toString('latin1'), timedOut: false });
+    });
+  });
 }
 
 /** `dynfly view RUN_DIR --port 0`: waits for the line with the URL it serves on. */
@@ -722,6 +742,48 @@ async function main() {
       } finally {
         await src.close();
       }
+    });
+    await group('dynfly view server', async () => {
+      // HTTP behaviour of the C++ server, without a browser: status codes, HEAD, a client that
+      // never sends its request, a stop signal while one is connected.
+      const child = spawn(args.dynfly, ['view', runDir, '--port', '0'], { stdio: ['ignore', 'pipe', 'pipe'] });
+      children.push(child);
+      let out = '';
+      child.stdout.on('data', (d) => (out += d));
+      child.stderr.on('data', (d) => (out += d));
+      const exited = new Promise((r) => child.on('exit', (code, signal) => r({ code, signal })));
+      const t0 = Date.now();
+      while (!/127\.0\.0\.1:(\d+)/.test(out) && Date.now() - t0 < 15000) await new Promise((r) => setTimeout(r, 50));
+      const port = Number((out.match(/127\.0\.0\.1:(\d+)/) || [])[1]);
+      if (!check('dynfly view server: prints its port', port > 0, out.slice(0, 200))) return;
+      const size = statSync(join(runDir, 'replay.jsonl')).size;
+      const head = await rawExchange(port, 'HEAD /replay.jsonl HTTP/1.1\r\nHost: x\r\n\r\n');
+      check('dynfly view server: HEAD gives the length and no body',
+        head.text.startsWith('HTTP/1.1 200') && head.text.includes(`Content-Length: ${size}\r\n`) && head.text.endsWith('\r\n\r\n'),
+        head.text.split('\r\n')[0]);
+      const missing = await rawExchange(port, 'GET /etc/passwd HTTP/1.1\r\n\r\n');
+      check('dynfly view server: other paths are 404', missing.text.startsWith('HTTP/1.1 404'), missing.text.split('\r\n')[0]);
+      const post = await rawExchange(port, 'POST / HTTP/1.1\r\nContent-Length: 0\r\n\r\n');
+      check('dynfly view server: POST is 405', post.text.startsWith('HTTP/1.1 405'), post.text.split('\r\n')[0]);
+      const huge = await rawExchange(port, 'GET / HTTP/1.1\r\nX-Big: ' + 'a'.repeat(70000) + '\r\n\r\n');
+      check('dynfly view server: a request header over 64 KiB is 431', huge.text.startsWith('HTTP/1.1 431'), huge.text.split('\r\n')[0]);
+      // A client that connects and never sends must not keep the page from loading.
+      const idle = rawExchange(port, '', 30000);
+      await new Promise((r) => setTimeout(r, 200));
+      const page = await rawExchange(port, 'GET / HTTP/1.1\r\n\r\n', 30000);
+      const idleDone = await idle;
+      check('dynfly view server: an idle client is dropped and the page still served',
+        page.text.startsWith('HTTP/1.1 200') && !idleDone.timedOut, `${page.text.split('\r\n')[0]}; idle client closed by the server: ${!idleDone.timedOut}`);
+      // SIGTERM while a client is connected: a clean exit (code 0, "stopped"), not the SIGKILL.
+      const idle2 = rawExchange(port, 'GET / HTTP/1.1\r\n', 30000);
+      await new Promise((r) => setTimeout(r, 300));
+      child.kill('SIGTERM');
+      const killer = setTimeout(() => child.kill('SIGKILL'), 4000);
+      const ex = await exited;
+      clearTimeout(killer);
+      await idle2;
+      check('dynfly view server: SIGTERM during a request stops it cleanly', ex.code === 0 && ex.signal === null && out.includes('dynfly view: stopped'),
+        `exit code ${ex.code}, signal ${ex.signal}`);
     });
     await group('dynfly view --html', async () => {
       const file = join(args.out, 'view_html.html');
