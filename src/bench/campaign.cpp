@@ -62,14 +62,14 @@ std::string TrialSummaryJson(const TrialResult& r) {
   j["min_static_clearance_m"] = r.min_static_clearance_m;
   j["min_moving_clearance_m"] = r.min_moving_clearance_m;
   j["end_p_W"] = {r.end_p_W.x(), r.end_p_W.y(), r.end_p_W.z()};
-  j["frames"] = r.frames;
-  j["ticks"] = r.ticks;
-  j["replans"] = r.replans;
-  j["astar_failures"] = r.astar_failures;
-  j["qp_failures"] = r.qp_failures;
-  j["corridor_drops"] = r.corridor_drops;
-  j["holds"] = r.holds;
-  j["refused_frames"] = r.refused_frames;
+  j["frames"] = r.nav.frames;
+  j["ticks"] = r.nav.ticks;
+  j["replans"] = r.nav.replans;
+  j["astar_failures"] = r.nav.astar_failures;
+  j["qp_failures"] = r.nav.qp_failures;
+  j["corridor_drops"] = r.nav.corridor_drops;
+  j["holds"] = r.nav.holds;
+  j["refused_frames"] = r.nav.refused_frames;
   j["latency_measured"] = r.latency_measured;
   const double tp = static_cast<double>(r.det_tp), fp = static_cast<double>(r.det_fp), fn = static_cast<double>(r.det_fn);
   j["detection"] = {{"iou", tp + fp + fn > 0 ? tp / (tp + fp + fn) : 0.0},
@@ -115,9 +115,9 @@ CellSummary SummarizeCell(const std::vector<const TrialResult*>& trials) {
     }
     c.v_max_overall_mps = std::max(c.v_max_overall_mps, t->v_max_mps);
     c.min_clearance_m = std::min({c.min_clearance_m, t->min_static_clearance_m, t->min_moving_clearance_m});
-    c.qp_failures += t->qp_failures;
-    c.corridor_drops += t->corridor_drops;
-    c.ticks += t->ticks;
+    c.qp_failures += t->nav.qp_failures;
+    c.corridor_drops += t->nav.corridor_drops;
+    c.ticks += t->nav.ticks;
     tp += static_cast<double>(t->det_tp);
     fp += static_cast<double>(t->det_fp);
     fn += static_cast<double>(t->det_fn);
@@ -349,7 +349,7 @@ void WriteCampaign(const CampaignResult& r, const std::string& out_dir) {
     csv << t.scene << "," << t.planner << "," << t.seed << "," << sim::OutcomeName(t.outcome) << "," << (t.success ? 1 : 0) << ","
         << t.t_flight_s << "," << t.v_max_mps << "," << t.mean_speed_mps << "," << t.path_length_m << ","
         << t.min_static_clearance_m << "," << t.min_moving_clearance_m << "," << Summarize(t.times.perception).mean << ","
-        << Summarize(t.times.replan).mean << "," << Summarize(t.times.latency).median << "," << t.qp_failures << "," << t.corridor_drops << "," << t.ticks
+        << Summarize(t.times.replan).mean << "," << Summarize(t.times.latency).median << "," << t.nav.qp_failures << "," << t.nav.corridor_drops << "," << t.nav.ticks
         << ",\"" << reason << "\"\n";
   }
   auto traj = open("trajectories.csv");

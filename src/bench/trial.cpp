@@ -177,15 +177,7 @@ TrialResult RunTrial(const sim::Scene& scene, const TrialOptions& options, const
     if (dt > 0) r.jerk_integral += ((traj[i].a_WB_W - traj[i - 1].a_WB_W) / dt).squaredNorm() * dt;
   }
   r.mean_speed_mps = r.t_flight_s > 0 ? r.path_length_m / r.t_flight_s : 0.0;
-  const system::NavigatorStats& ns = nav.stats();
-  r.frames = ns.frames;
-  r.ticks = ns.ticks;
-  r.replans = ns.replans;
-  r.astar_failures = ns.astar_failures;
-  r.qp_failures = ns.qp_failures;
-  r.holds = ns.holds;
-  r.corridor_drops = ns.corridor_drops;
-  r.refused_frames = ns.refused_frames;
+  r.nav = nav.stats();
   return r;
 }
 

@@ -43,8 +43,8 @@ TEST(ClosedLoop, EmptySceneReachesTheGoal) {
   EXPECT_GT(r.t_flight_s, 12.0 / 4.0);
   EXPECT_LT(r.t_flight_s, 12.0);
   EXPECT_LE(r.v_max_mps, 4.0 * std::sqrt(3.0) + 0.1);
-  EXPECT_GT(r.frames, 50u);
-  EXPECT_EQ(r.refused_frames, 0u);
+  EXPECT_GT(r.nav.frames, 50u);
+  EXPECT_EQ(r.nav.refused_frames, 0u);
 }
 
 TEST(ClosedLoop, AWallItCannotPassStopsItWithoutACollision) {
@@ -57,7 +57,7 @@ TEST(ClosedLoop, AWallItCannotPassStopsItWithoutACollision) {
   EXPECT_FALSE(r.success);
   EXPECT_GT(r.min_static_clearance_m, 0.25);
   EXPECT_LT(r.end_p_W.x(), 6.0 - 0.2 - 0.25);
-  EXPECT_GT(r.astar_failures, 0u);
+  EXPECT_GT(r.nav.astar_failures, 0u);
   EXPECT_FALSE(r.reason.empty());
 }
 
@@ -90,7 +90,7 @@ TEST(ClosedLoop, SameSeedSameResult) {
     ASSERT_EQ(a.trajectory[i].T_WB.p, b.trajectory[i].T_WB.p) << "state " << i;
   }
   EXPECT_EQ(a.det_tp, b.det_tp);
-  EXPECT_EQ(a.replans, b.replans);
+  EXPECT_EQ(a.nav.replans, b.nav.replans);
 }
 
 TEST(ClosedLoop, IpcUsesNoDynamicLayerAndNoDynamicCost) {
@@ -200,11 +200,11 @@ TEST(ClosedLoop, AFailedCorridorQpIsSolvedAgainWithoutTheCorridor) {
   without.configure = [](system::NavigatorOptions& o) { o.corridor_retry = false; };
   const TrialResult a = RunTrial(scene, with);
   const TrialResult b = RunTrial(scene, without);
-  EXPECT_EQ(b.corridor_drops, 0u);
-  ASSERT_GT(b.qp_failures, 0u) << "no corridor QP failed: the scene no longer exercises the retry";
-  EXPECT_GT(a.corridor_drops, 0u);
-  EXPECT_LT(a.qp_failures, b.qp_failures);
-  EXPECT_LE(a.qp_failures + a.corridor_drops, a.ticks);
+  EXPECT_EQ(b.nav.corridor_drops, 0u);
+  ASSERT_GT(b.nav.qp_failures, 0u) << "no corridor QP failed: the scene no longer exercises the retry";
+  EXPECT_GT(a.nav.corridor_drops, 0u);
+  EXPECT_LT(a.nav.qp_failures, b.nav.qp_failures);
+  EXPECT_LE(a.nav.qp_failures + a.nav.corridor_drops, a.nav.ticks);
 }
 
 }  // namespace

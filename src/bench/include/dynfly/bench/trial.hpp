@@ -57,8 +57,7 @@ struct TrialResult {
   double min_static_clearance_m = 0.0;
   double min_moving_clearance_m = 0.0;
   Eigen::Vector3d end_p_W = Eigen::Vector3d::Zero();
-  std::uint64_t frames = 0, ticks = 0, replans = 0, astar_failures = 0, qp_failures = 0, holds = 0, refused_frames = 0;
-  std::uint64_t corridor_drops = 0;  // NavigatorStats::corridor_drops
+  system::NavigatorStats nav;       // the Navigator's counters at the end (frames, ticks, replans, QP fallbacks, ...)
   std::uint64_t det_tp = 0, det_fp = 0, det_fn = 0;  // moving points, detector against truth
   bool latency_measured = false;    // the run depended on measured compute time
   StageSamples times;
