@@ -24,11 +24,6 @@ bool CellPacker::Fit(const std::vector<CellIndex>& cells) {
   return true;
 }
 
-CellIndex CellOfPoint(const Eigen::Vector3f& p, double inv_cell) {
-  return {static_cast<int>(std::floor(p.x() * inv_cell)), static_cast<int>(std::floor(p.y() * inv_cell)),
-          static_cast<int>(std::floor(p.z() * inv_cell))};
-}
-
 int Dbscan::Root(int c) {
   while (parent_[c] != c) {
     parent_[c] = parent_[parent_[c]];
@@ -65,46 +60,73 @@ int Dbscan::Run(const std::vector<Eigen::Vector3f>& points, double eps_m, int mi
     cell_of_[keyed_[k].second] = static_cast<int>(cells_.size() - 1);
   }
   const int m = static_cast<int>(cells_.size());
-  // Neighbour cells: offsets up to 2 per axis (eps spans less than 2 cells of side eps/sqrt 3)
-  // whose nearest corners are within eps. Cells are sorted by (x, y, z), so for each (dx, dy)
-  // the cells (x+dx, y+dy, z-2..z+2) start at a key that grows with the cell: one cursor per
-  // (dx, dy) walks forward through the sorted cells, no searching.
-  neighbour_begin_.assign(m + 1, 0);
-  neighbours_.clear();
-  int cursor[25] = {};
-  const auto gap = [](int d) { return std::max(std::abs(d) - 1, 0); };
+  // The points in cell order, so that every distance test reads contiguous memory.
+  sorted_.resize(n);
+  for (int k = 0; k < n; ++k) sorted_[k] = points[keyed_[k].second].cast<double>();
+  // Neighbour cells: eps spans less than 2 cells of side eps/sqrt(3), so the neighbours of a
+  // cell lie in the 5 x 5 x 5 block around it. Cells are sorted by (x, y, z), so a column
+  // (x, y) is a run of consecutive cells, and so are the five columns (x+dx, y-2..y+2) of one
+  // dx, whose points are consecutive too: the block is visited as 5 runs of cells, found once
+  // per column by two forward cursors per dx (columns come in key order, so the cursors only
+  // advance) and shared by the column's cells. The few cells of those runs beyond z +- 2 fail
+  // the distance test (they are more than 2 sides = 1.15 eps away).
+  columns_.clear();
+  column_key_.clear();
+  column_of_cell_.resize(m);
+  const int zfield = packer.origin.z;  // Key(x, y, zfield): the first key of column (x, y)
   for (int c = 0; c < m; ++c) {
     const CellIndex& cc = cells_[c].cell;
-    for (int dx = -2, slot = 0; dx <= 2; ++dx) {
-      for (int dy = -2; dy <= 2; ++dy, ++slot) {
-        const std::uint64_t lo = packer.Key(cc.x + dx, cc.y + dy, cc.z - 2);
-        int& it = cursor[slot];
-        while (it < m && cells_[it].key < lo) ++it;
-        for (int k = it; k < m && cells_[k].cell.x == cc.x + dx && cells_[k].cell.y == cc.y + dy && cells_[k].cell.z <= cc.z + 2;
-             ++k) {
-          const int dz = cells_[k].cell.z - cc.z;
-          const int g2 = gap(dx) * gap(dx) + gap(dy) * gap(dy) + gap(dz) * gap(dz);
-          if (g2 * side * side <= eps2) neighbours_.push_back(k);
-        }
-      }
+    if (c == 0 || cc.x != cells_[c - 1].cell.x || cc.y != cells_[c - 1].cell.y) {
+      columns_.push_back({c, c});
+      column_key_.push_back(packer.Key(cc.x, cc.y, zfield));
     }
-    neighbour_begin_[c + 1] = static_cast<int>(neighbours_.size());
+    columns_.back().last = c + 1;
+    column_of_cell_[c] = static_cast<int>(columns_.size() - 1);
   }
-  const auto within = [&](int i, int j) { return (points[i] - points[j]).cast<double>().squaredNorm() <= eps2; };
+  const int nc = static_cast<int>(columns_.size());
+  run_begin_.assign(nc + 1, 0);
+  runs_.clear();
+  int lo_cursor[5] = {};
+  int hi_cursor[5] = {};
+  for (int k = 0; k < nc; ++k) {
+    const CellIndex& cc = cells_[columns_[k].first].cell;
+    for (int dx = -2; dx <= 2; ++dx) {
+      const std::uint64_t lo = packer.Key(cc.x + dx, cc.y - 2, zfield);
+      const std::uint64_t hi = packer.Key(cc.x + dx, cc.y + 3, zfield);
+      int& a = lo_cursor[dx + 2];
+      int& b = hi_cursor[dx + 2];
+      while (a < nc && column_key_[a] < lo) ++a;
+      if (b < a) b = a;
+      while (b < nc && column_key_[b] < hi) ++b;
+      if (a < b) runs_.push_back({columns_[a].first, columns_[b - 1].last});
+    }
+    run_begin_[k + 1] = static_cast<int>(runs_.size());
+  }
+  const auto within = [&](int i, int j) { return (sorted_[i] - sorted_[j]).squaredNorm() <= eps2; };
+  // Points of a run of cells.
+  const auto first_point = [&](const CellRun& r) { return cells_[r.first].begin; };
+  const auto end_point = [&](const CellRun& r) { return cells_[r.last - 1].end; };
 
-  // Core points: a full cell is all core; otherwise count neighbours up to min_points.
+  // Core points (indices into the sorted order): a full cell is all core; otherwise count
+  // neighbours up to min_points, the own cell's points counted without a test.
   core_.assign(n, 0);
   cell_has_core_.assign(m, 0);
   for (int c = 0; c < m; ++c) {
     const CellRange& cc = cells_[c];
     const int own = cc.end - cc.begin;
-    for (int k = cc.begin; k < cc.end; ++k) {
-      const int i = keyed_[k].second;
-      int count = own;  // every point of the cell is within eps, itself included
-      for (int q = neighbour_begin_[c]; q < neighbour_begin_[c + 1] && count < min_points; ++q) {
-        const int d = neighbours_[q];
-        if (d == c) continue;
-        for (int kk = cells_[d].begin; kk < cells_[d].end && count < min_points; ++kk) count += within(i, keyed_[kk].second);
+    const int col = column_of_cell_[c];
+    for (int i = cc.begin; i < cc.end; ++i) {
+      int count = own;
+      for (int q = run_begin_[col]; q < run_begin_[col + 1] && count < min_points; ++q) {
+        const int pb = first_point(runs_[q]);
+        const int pe = end_point(runs_[q]);
+        for (int j = pb; j < pe && count < min_points; ++j) {
+          if (j == cc.begin) {
+            j = cc.end - 1;  // the own cell, already counted
+            continue;
+          }
+          count += within(i, j);
+        }
       }
       if (count >= min_points) {
         core_[i] = 1;
@@ -117,45 +139,49 @@ int Dbscan::Run(const std::vector<Eigen::Vector3f>& points, double eps_m, int mi
   for (int c = 0; c < m; ++c) parent_[c] = c;
   for (int c = 0; c < m; ++c) {
     if (!cell_has_core_[c]) continue;
-    for (int q = neighbour_begin_[c]; q < neighbour_begin_[c + 1]; ++q) {
-      const int d = neighbours_[q];
-      if (d <= c || !cell_has_core_[d] || Root(c) == Root(d)) continue;
-      bool joined = false;
-      for (int k = cells_[c].begin; k < cells_[c].end && !joined; ++k) {
-        const int i = keyed_[k].second;
-        if (!core_[i]) continue;
-        for (int kk = cells_[d].begin; kk < cells_[d].end && !joined; ++kk) {
-          const int j = keyed_[kk].second;
-          joined = core_[j] && within(i, j);
+    const int col = column_of_cell_[c];
+    const int z = cells_[c].cell.z;
+    const int rc = Root(c);  // stays the root: joined roots are hung below it
+    for (int q = run_begin_[col]; q < run_begin_[col + 1]; ++q) {
+      for (int d = std::max(runs_[q].first, c + 1); d < runs_[q].last; ++d) {
+        if (!cell_has_core_[d] || std::abs(cells_[d].cell.z - z) > 2) continue;
+        const int rd = Root(d);
+        if (rd == rc) continue;
+        bool joined = false;
+        for (int i = cells_[c].begin; i < cells_[c].end && !joined; ++i) {
+          if (!core_[i]) continue;
+          for (int j = cells_[d].begin; j < cells_[d].end && !joined; ++j) joined = core_[j] && within(i, j);
         }
+        if (joined) parent_[rd] = rc;
       }
-      if (joined) parent_[Root(d)] = Root(c);
     }
   }
   // Core labels by root; border points take the lowest-index core point within eps.
   std::vector<int>& root_label = cell_has_core_;  // reused: label per root cell, -1 unset
   std::fill(root_label.begin(), root_label.end(), -1);
-  std::vector<int> provisional(n, -1);
-  for (int i = 0; i < n; ++i) {
-    if (core_[i]) provisional[i] = Root(cell_of_[i]);
+  provisional_.assign(n, -1);  // by original point index
+  for (int k = 0; k < n; ++k) {
+    if (core_[k]) provisional_[keyed_[k].second] = Root(cell_of_[keyed_[k].second]);
   }
-  for (int i = 0; i < n; ++i) {
-    if (core_[i]) continue;
-    const int c = cell_of_[i];
-    int best = -1;
-    for (int q = neighbour_begin_[c]; q < neighbour_begin_[c + 1]; ++q) {
-      const int d = neighbours_[q];
-      for (int kk = cells_[d].begin; kk < cells_[d].end; ++kk) {
-        const int j = keyed_[kk].second;
-        if (core_[j] && (best < 0 || j < best) && within(i, j)) best = j;
+  for (int c = 0; c < m; ++c) {
+    for (int i = cells_[c].begin; i < cells_[c].end; ++i) {
+      if (core_[i]) continue;
+      int best = -1;  // original index of the chosen core point
+      const int col = column_of_cell_[c];
+      for (int q = run_begin_[col]; q < run_begin_[col + 1]; ++q) {
+        const int pe = end_point(runs_[q]);
+        for (int j = first_point(runs_[q]); j < pe; ++j) {
+          const int orig = keyed_[j].second;
+          if (core_[j] && (best < 0 || orig < best) && within(i, j)) best = orig;
+        }
       }
+      if (best >= 0) provisional_[keyed_[i].second] = provisional_[best];
     }
-    if (best >= 0) provisional[i] = provisional[best];
   }
   // Number clusters by their lowest point index.
   int clusters = 0;
   for (int i = 0; i < n; ++i) {
-    const int r = provisional[i];
+    const int r = provisional_[i];
     if (r < 0) continue;
     if (root_label[r] < 0) root_label[r] = clusters++;
     labels[i] = root_label[r];

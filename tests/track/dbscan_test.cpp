@@ -235,6 +235,36 @@ TEST(Dbscan, MatchesAllPairsReferenceOnRandomClouds) {
   EXPECT_GT(total.clusters, runs);
 }
 
+// Tall thin structures (poles, people): long columns of cells, with neighbours in the columns
+// around at every height, so the skipping of cells beyond +-2 in z is exercised.
+TEST(Dbscan, MatchesAllPairsReferenceOnVerticalPoles) {
+  Dbscan dbscan;
+  for (std::uint64_t seed = 1; seed <= 4; ++seed) {
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<double> base(-1.0, 1.0), height(0.0, 3.0);
+    std::normal_distribution<double> jitter(0.0, 0.05);
+    Points points;
+    for (int pole = 0; pole < 4; ++pole) {
+      const double x = base(rng);
+      const double y = base(rng);
+      for (int i = 0; i < 60; ++i) {
+        const double dx = jitter(rng);
+        const double dy = jitter(rng);
+        points.push_back(Eigen::Vector3d(x + dx, y + dy, height(rng)).cast<float>());
+      }
+    }
+    for (const double eps : {0.1, 0.25}) {
+      ASSERT_TRUE(WellPosed(points, eps)) << "seed " << seed << " eps " << eps;
+      for (const int min_points : {2, 4}) {
+        std::vector<int> labels;
+        const int count = dbscan.Run(points, eps, min_points, labels);
+        ExpectMatchesReference(points, eps, min_points, labels, count,
+                               "poles seed " + std::to_string(seed) + " eps " + std::to_string(eps) + " min_points " + std::to_string(min_points));
+      }
+    }
+  }
+}
+
 TEST(Dbscan, EmptyInputHasNoCluster) {
   Dbscan dbscan;
   std::vector<int> labels{1, 2, 3};

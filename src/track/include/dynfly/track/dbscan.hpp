@@ -7,15 +7,20 @@
 // order of their lowest point index, so the result does not depend on the traversal.
 // Method (Gunawan's grid DBSCAN): cells of side eps / sqrt(3), so that all points of one cell
 // are within eps of each other; a cell with min_points points is all core; cells are joined
-// by one core pair within eps (union-find), each test stopping at the first pair found.
+// by one core pair within eps (union-find), each test stopping at the first pair found. The
+// neighbours of a cell lie in the 5 x 5 x 5 block around it, visited as 5 runs of consecutive
+// cells of the sorted order (the columns x+dx, y-2..y+2 for each dx).
 // Cost: O(n log n) for sorting plus O(n k) distance tests in the worst case, typically far
 // fewer thanks to the early exits.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <vector>
 
 #include <Eigen/Core>
+
+#include "dynfly/core/fast_math.hpp"
 
 namespace dynfly::track {
 
@@ -26,7 +31,18 @@ struct CellIndex {
 };
 
 // The cell of p in a grid of cell size 1 / inv_cell; coordinates must stay within +-1e9 cells.
-CellIndex CellOfPoint(const Eigen::Vector3f& p, double inv_cell);
+inline CellIndex CellOfPoint(const Eigen::Vector3f& p, double inv_cell) {
+  return {FloorToInt(p.x() * inv_cell), FloorToInt(p.y() * inv_cell), FloorToInt(p.z() * inv_cell)};
+}
+
+// A hash of a cell in [0, 2^bits) for open-addressing tables (1 <= bits <= 32): the high bits
+// of a multiplicative mix, which depend on every bit of the three indices.
+inline std::size_t CellHash(int x, int y, int z, int bits) {
+  const std::uint64_t k = (static_cast<std::uint64_t>(static_cast<std::uint32_t>(x)) * 0x9E3779B97F4A7C15ULL) ^
+                          (static_cast<std::uint64_t>(static_cast<std::uint32_t>(y)) * 0xC2B2AE3D27D4EB4FULL) ^
+                          (static_cast<std::uint64_t>(static_cast<std::uint32_t>(z)) * 0x165667B19E3779F9ULL);
+  return static_cast<std::size_t>((k * 0xD6E8FEB86659FD93ULL) >> (64 - bits));
+}
 
 class Dbscan {
  public:
@@ -41,16 +57,25 @@ class Dbscan {
     CellIndex cell;
     int begin, end;  // into keyed_
   };
+  struct CellRun {
+    int first, last;  // consecutive cells [first, last) of cells_
+  };
   int Root(int c);
 
   std::vector<std::pair<std::uint64_t, int>> keyed_;  // (packed cell key, point) sorted
   std::vector<CellIndex> point_cell_;
   std::vector<CellRange> cells_;
   std::vector<int> cell_of_;       // cell of each point
-  std::vector<int> neighbour_begin_, neighbours_;  // neighbour cells of each cell (CSR)
-  std::vector<char> core_;
+  std::vector<Eigen::Vector3d> sorted_;  // the points in keyed_ order
+  std::vector<CellRun> columns_;         // cells of each column (x, y)
+  std::vector<int> column_of_cell_;
+  std::vector<std::uint64_t> column_key_;  // key of each column's first cell with z = 0
+  std::vector<int> run_begin_;           // neighbour columns of each column (CSR)
+  std::vector<CellRun> runs_;
+  std::vector<char> core_;               // per point in keyed_ order
   std::vector<int> parent_;        // union-find over cells
   std::vector<int> cell_has_core_;
+  std::vector<int> provisional_;         // root cell of each point's cluster, -1: noise
 };
 
 // Packs cells relative to a corner into 64-bit keys that sort like (x, y, z), for sorting
