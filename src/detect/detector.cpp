@@ -214,6 +214,14 @@ struct MovingPointDetector::Impl {
 // ---------------------------------------------------------------------------------------------
 // Options.
 
+FieldOfView SensorFieldOfView(const DetectorOptions& o) {
+  if (o.free_space_pinhole) {
+    if (o.free_hfov_deg <= 0.0 || o.free_vfov_deg <= 0.0) return FieldOfView{};
+    return FieldOfView::Pinhole(o.free_hfov_deg * kDeg, o.free_vfov_deg * kDeg);
+  }
+  return FieldOfView::Spherical(o.free_el_min_deg * kDeg, o.free_el_max_deg * kDeg);
+}
+
 DetectorOptions DetectorOptions::Preset(const std::string& name) {
   DetectorOptions o;
   if (name == "mid360") {

@@ -4,6 +4,7 @@
 #include <limits>
 #include <random>
 
+#include "dynfly/core/field_of_view.hpp"
 #include "dynfly/core/geometry.hpp"
 #include "dynfly/core/obstacle.hpp"
 #include "dynfly/core/options.hpp"
@@ -127,6 +128,60 @@ TEST(State, NonFiniteIsDetected) {
   RateThrustCommand c;
   c.thrust_n = std::nan("");
   EXPECT_FALSE(c.AllFinite());
+}
+
+
+// A direction at azimuth az (about z, from +x) and elevation el.
+Eigen::Vector3d Direction(double az_deg, double el_deg) {
+  const double az = az_deg * M_PI / 180.0;
+  const double el = el_deg * M_PI / 180.0;
+  return {std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el)};
+}
+
+TEST(FieldOfView, PinholeBordersByDirection) {
+  // 80 x 60 degrees, 1 degree margin. For a pinhole the sides are planes through the optical
+  // axis: a direction at azimuth a with zero elevation is at the side when a >= 39 degrees.
+  const ViewBorderTest t(FieldOfView::Pinhole(80.0 * M_PI / 180.0, 60.0 * M_PI / 180.0), M_PI / 180.0);
+  EXPECT_EQ(t.Borders(Direction(0.0, 0.0)), 0u);
+  EXPECT_EQ(t.Borders(Direction(38.5, 0.0)), 0u);
+  EXPECT_EQ(t.Borders(Direction(39.5, 0.0)), unsigned{ViewBorderTest::kPlusY});
+  EXPECT_EQ(t.Borders(Direction(-60.0, 0.0)), unsigned{ViewBorderTest::kMinusY});  // outside counts as at the border
+  EXPECT_EQ(t.Borders(Direction(0.0, 29.5)), unsigned{ViewBorderTest::kPlusZ});
+  EXPECT_EQ(t.Borders(Direction(0.0, -28.5)), 0u);
+  EXPECT_EQ(t.Borders(Direction(0.0, -29.5)), unsigned{ViewBorderTest::kMinusZ});
+  EXPECT_EQ(t.Borders(Eigen::Vector3d(1.0, 1.0, -1.0)), unsigned{ViewBorderTest::kPlusY | ViewBorderTest::kMinusZ});
+  EXPECT_EQ(t.Borders(Direction(120.0, 0.0)), unsigned{ViewBorderTest::kBehind});
+  EXPECT_EQ(t.Borders(Eigen::Vector3d::Zero()), unsigned{ViewBorderTest::kBehind});
+  EXPECT_TRUE(t.NearBorder(Direction(39.5, 0.0)));
+  EXPECT_FALSE(t.NearBorder(Direction(10.0, 10.0)));
+  // Scale does not matter, only the direction.
+  EXPECT_EQ(t.Borders(7.0 * Direction(39.5, 0.0)), t.Borders(Direction(39.5, 0.0)));
+  // The margin moves the border inwards.
+  const ViewBorderTest wide_margin(FieldOfView::Pinhole(80.0 * M_PI / 180.0, 60.0 * M_PI / 180.0), 10.0 * M_PI / 180.0);
+  EXPECT_EQ(wide_margin.Borders(Direction(31.0, 0.0)), unsigned{ViewBorderTest::kPlusY});
+  EXPECT_EQ(wide_margin.Borders(Direction(29.0, 0.0)), 0u);
+}
+
+TEST(FieldOfView, SphericalHasElevationBordersOnly) {
+  const ViewBorderTest t(FieldOfView::Spherical(-7.0 * M_PI / 180.0, 52.0 * M_PI / 180.0), M_PI / 180.0);
+  for (const double az : {0.0, 90.0, 179.0, -135.0}) {
+    EXPECT_EQ(t.Borders(Direction(az, 0.0)), 0u) << az;
+    EXPECT_EQ(t.Borders(Direction(az, 50.0)), 0u) << az;
+    EXPECT_EQ(t.Borders(Direction(az, 51.5)), unsigned{ViewBorderTest::kAbove}) << az;
+    EXPECT_EQ(t.Borders(Direction(az, -5.0)), 0u) << az;
+    EXPECT_EQ(t.Borders(Direction(az, -6.5)), unsigned{ViewBorderTest::kBelow}) << az;
+    EXPECT_EQ(t.Borders(Direction(az, -40.0)), unsigned{ViewBorderTest::kBelow}) << az;
+  }
+  // Limits at the poles are no borders.
+  const ViewBorderTest full(FieldOfView::Spherical(-M_PI / 2, M_PI / 2), M_PI / 180.0);
+  EXPECT_EQ(full.Borders(Eigen::Vector3d(0.0, 0.0, 1.0)), 0u);
+  EXPECT_EQ(full.Borders(Eigen::Vector3d(0.0, 0.0, -1.0)), 0u);
+}
+
+TEST(FieldOfView, UnboundedHasNoBorder) {
+  const ViewBorderTest t(FieldOfView{}, 0.1);
+  EXPECT_EQ(t.Borders(Direction(170.0, -80.0)), 0u);
+  EXPECT_EQ(t.Borders(Eigen::Vector3d::Zero()), 0u);
 }
 
 }  // namespace

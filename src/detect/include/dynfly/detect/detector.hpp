@@ -58,6 +58,7 @@
 #include <string>
 #include <vector>
 
+#include "dynfly/core/field_of_view.hpp"
 #include "dynfly/core/geometry.hpp"
 #include "dynfly/core/options.hpp"
 #include "dynfly/core/point_cloud.hpp"
@@ -233,6 +234,11 @@ struct DetectorStats {
   std::uint64_t clusters_kept = 0;
   std::uint64_t clusters_dropped = 0;
 };
+
+// The sensor's field of view as the options describe it for free space: a pinhole of
+// free_hfov_deg x free_vfov_deg when free_space_pinhole (unbounded if either is 0), else all
+// azimuths over [free_el_min_deg, free_el_max_deg].
+FieldOfView SensorFieldOfView(const DetectorOptions& options);
 
 class MovingPointDetector {
  public:
