@@ -2,6 +2,7 @@
 // Target (issue 4): one frame of 10 objects of 200 points each in at most 0.2 ms.
 #include <benchmark/benchmark.h>
 
+#include <cmath>
 #include <random>
 
 #include "dynfly/track/tracker.hpp"
@@ -31,6 +32,11 @@ void TrackerFrame(benchmark::State& state) {
     }
   }
   Tracker tracker;
+  // As the Navigator runs it: with the sensor origin (depth completion) and a depth camera's
+  // view at the origin (the border test of every clustered point).
+  const Eigen::Vector3d origin = Eigen::Vector3d::Zero();
+  SensorView view;
+  view.fov = FieldOfView::Pinhole(87.0 * M_PI / 180.0, 58.0 * M_PI / 180.0);
   double t = 0.0;
   std::size_t f = 0;
   for (auto _ : state) {
@@ -39,7 +45,7 @@ void TrackerFrame(benchmark::State& state) {
       tracker = Tracker();  // a replay starts over
       state.ResumeTiming();
     }
-    tracker.Update(t, frames[f % 64]);
+    tracker.Update(t, frames[f % 64], &origin, &view);
     t += 1.0 / 30.0;
     ++f;
   }

@@ -19,6 +19,13 @@ struct ObjectTrack {
   std::vector<const io::ObjectRecord*> by_frame;  // null where absent
 };
 
+// Free fall from `prev` to `r`: vertical acceleration -g (within 0.5 m/s^2), level velocity unchanged.
+bool Falling(const io::ObjectRecord& prev, const io::ObjectRecord& r) {
+  const double dt = r.t_s - prev.t_s;
+  const double az = dt > 0.0 ? (r.v_W.z() - prev.v_W.z()) / dt : 0.0;
+  return std::abs(az + kGravityMps2) <= 0.5 && (r.v_W.head<2>() - prev.v_W.head<2>()).norm() <= 0.05;
+}
+
 std::string HorizonKey(double h) {
   char buf[16];
   std::snprintf(buf, sizeof(buf), "%.1f", h);
@@ -58,11 +65,13 @@ TrackEvalResult EvaluateTracking(const std::string& sequence_dir, const TrackEva
   if (!seq.has_labels()) throw Error("sequence " + sequence_dir + ": no labels/ folder to take the moving points from");
   std::unique_ptr<detect::MovingPointDetector> detector;
   detect::FrameLabels detected;
-  if (use_detector) {
-    const std::string preset =
-        options.detector_preset == "auto" ? PresetOfSequence(sequence_dir) : options.detector_preset;
-    detector = std::make_unique<detect::MovingPointDetector>(detect::DetectorOptions::Preset(preset));
-  }
+  // The sensor's preset gives the detector (with detector labels) and the field of view that
+  // tells the tracker which clusters the border of the view cuts.
+  const std::string preset = options.detector_preset == "auto" ? PresetOfSequence(sequence_dir) : options.detector_preset;
+  const detect::DetectorOptions sensor_options = detect::DetectorOptions::Preset(preset);
+  if (use_detector) detector = std::make_unique<detect::MovingPointDetector>(sensor_options);
+  track::SensorView view;
+  view.fov = options.sensor_view ? detect::SensorFieldOfView(sensor_options) : FieldOfView{};
   if (seq.objects().empty()) throw Error("sequence " + sequence_dir + ": no objects.csv to score against");
   const std::size_t frames = seq.size();
 
@@ -106,7 +115,8 @@ TrackEvalResult EvaluateTracking(const std::string& sequence_dir, const TrackEva
       points.push_back(p_W.cast<float>());
     }
     const SteadyTimer timer;
-    tracker.Update(frame.stamp_s, points, &frame.T_WS.p).ThrowIfError("eval-track frame " + std::to_string(f));
+    view.T_WS = frame.T_WS;
+    tracker.Update(frame.stamp_s, points, &frame.T_WS.p, &view).ThrowIfError("eval-track frame " + std::to_string(f));
     frame_ms.push_back(timer.ElapsedMs());
 
     // Visible objects this frame and confirmed tracks.
@@ -168,22 +178,21 @@ TrackEvalResult EvaluateTracking(const std::string& sequence_dir, const TrackEva
             break;
           }
           if ((r->v_W - obj.v_W).norm() > 0.05) constant = false;
-          if (k > f) {
-            const io::ObjectRecord* prev = state_at(ot, k - 1);
-            const double dt = r->t_s - prev->t_s;
-            const double az = dt > 0.0 ? (r->v_W.z() - prev->v_W.z()) / dt : 0.0;
-            if (std::abs(az + kGravityMps2) > 0.5 || (r->v_W.head<2>() - prev->v_W.head<2>()).norm() > 0.05) falling = false;
-          }
+          if (k > f && !Falling(*state_at(ot, k - 1), *r)) falling = false;
         }
-        bool settled = constant;
+        falling = falling && g > f;
+        // Settled: the same motion held over [t - settle_s, t] too, so the fit has had the
+        // time to forget what came before (a reversal, a release).
+        bool settled = constant || falling;
         for (std::size_t k = f; settled && k > 0 && seq.stamp_s(k - 1) >= frame.stamp_s - options.settle_s - 1e-9; --k) {
           const io::ObjectRecord* r = state_at(ot, k - 1);
-          settled = r != nullptr && (r->v_W - obj.v_W).norm() <= 0.05;
+          const io::ObjectRecord* next = state_at(ot, k);
+          settled = r != nullptr && (constant ? (r->v_W - obj.v_W).norm() <= 0.05 : Falling(*r, *next));
         }
-        const char* cls = settled    ? "constant_velocity"
-                          : constant ? "recovering"
-                          : (falling && g > f) ? "free_fall"
-                                               : "maneuver";
+        const char* cls = !(constant || falling) ? "maneuver"
+                          : !settled             ? "recovering"
+                          : constant             ? "constant_velocity"
+                                                 : "free_fall";
         // The true position at exactly t + h: extrapolated from frame g (the last at or before
         // t + h) with its velocity; frames are 1/30 or 1/10 s apart.
         Eigen::Vector3d p_true = future->p_W + future->v_W * (t_target - future->t_s);

@@ -45,6 +45,7 @@ Navigator::Navigator(const NavigatorOptions& options) : options_(options) {
   options_.Validate().ThrowIfError("NavigatorOptions");
   if (options_.planner == Planner::kDynIpc) detector_ = std::make_unique<detect::MovingPointDetector>(options_.detector);
   tracker_ = std::make_unique<track::Tracker>(options_.tracker);
+  view_.fov = detect::SensorFieldOfView(options_.detector);  // the sensor's view, as its detector preset describes it
   map_ = std::make_unique<map::OccupancyMap>(options_.map);
   astar_ = std::make_unique<plan::AStar>(*map_, options_.search);
   corridor_builder_ = std::make_unique<plan::CorridorBuilder>(options_.corridor);
@@ -121,7 +122,8 @@ Status Navigator::OnFrame(const PointCloud& cloud, const Pose& T_WS, const std::
   // Tracking and prediction.
   timer.Restart();
   if (options_.planner == Planner::kDynIpc) {
-    const Status s = tracker_->Update(t, dynamic_W_, &T_WS.p);
+    view_.T_WS = T_WS;
+    const Status s = tracker_->Update(t, dynamic_W_, &T_WS.p, &view_);
     if (!s.ok()) return refuse(s);
     tracks_ = tracker_->ConfirmedTracks();
   } else if (oracle) {

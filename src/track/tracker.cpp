@@ -11,18 +11,26 @@
 namespace dynfly::track {
 
 Status TrackerOptions::Validate() const {
-  Status s = check::First({check::Positive("voxel_m", voxel_m), check::Positive("cluster_eps_m", cluster_eps_m), check::Positive("gate_m", gate_m),
+  Status s = check::First({check::Positive("voxel_m", voxel_m), check::Positive("cluster_eps_m", cluster_eps_m), check::Positive("gate_m", gate_m), check::NonNegative("reacquire_gate_m", reacquire_gate_m),
+                           check::NonNegative("reacquire_speed_mps", reacquire_speed_mps),
                            check::NonNegative("size_weight", size_weight), check::Positive("max_coast_s", max_coast_s),
                            check::Positive("fit_window_s", fit_window_s), check::NonNegative("fit_time_constant_s", fit_time_constant_s),
                            check::Positive("free_fall_tolerance_mps2", free_fall_tolerance_mps2),
                            check::NonNegative("min_free_fall_span_s", min_free_fall_span_s),
+                           check::NonNegative("free_fall_prior_vz_mps", free_fall_prior_vz_mps),
                            check::Positive("maneuver_threshold_m", maneuver_threshold_m),
                            check::InRange("size_smoothing", size_smoothing, 0.0, 1.0),
-                           check::NonNegative("max_depth_completion_m", max_depth_completion_m)});
+                           check::NonNegative("max_depth_completion_m", max_depth_completion_m),
+                           check::InRange("truncation_margin_deg", truncation_margin_deg, 0.0, 45.0),
+                           check::InRange("truncated_weight", truncated_weight, 1e-6, 1.0)});
   if (!s.ok()) return s;
   if (cluster_min_points < 1) return Status::Invalid("cluster_min_points must be >= 1, got " + std::to_string(cluster_min_points));
   if (min_cluster_points < 1) return Status::Invalid("min_cluster_points must be >= 1, got " + std::to_string(min_cluster_points));
   if (confirm_detections < 1) return Status::Invalid("confirm_detections must be >= 1, got " + std::to_string(confirm_detections));
+  if (min_full_views < 1) return Status::Invalid("min_full_views must be >= 1, got " + std::to_string(min_full_views));
+  if (free_fall_prior_samples < 2) {
+    return Status::Invalid("free_fall_prior_samples must be >= 2, got " + std::to_string(free_fall_prior_samples));
+  }
   if (maneuver_keep < 0) return Status::Invalid("maneuver_keep must be >= 0, got " + std::to_string(maneuver_keep));
   return Status::Ok();
 }
@@ -30,7 +38,8 @@ Status TrackerOptions::Validate() const {
 Tracker::Tracker(const TrackerOptions& options) : options_(options) { options_.Validate().ThrowIfError("tracker"); }
 
 void Tracker::Fit(const std::deque<std::pair<double, Eigen::Vector3d>>& history, const TrackerOptions& options,
-                  PolynomialTrajectory& prediction, MotionClass& motion, const std::deque<int>* support) {
+                  PolynomialTrajectory& prediction, MotionClass& motion, const std::deque<int>* support,
+                  const std::deque<Eigen::Vector3d>* axis_weights) {
   const int n = static_cast<int>(history.size());
   prediction = PolynomialTrajectory{};
   motion = MotionClass::kUnknown;
@@ -42,84 +51,109 @@ void Tracker::Fit(const std::deque<std::pair<double, Eigen::Vector3d>>& history,
     prediction.coeffs[0] = history.back().second;
     return;
   }
-  // Weighted least squares in tau = t - t_ref (well conditioned around the newest sample);
-  // weights exp(tau / fit_time_constant_s) favour recent samples, so a biased start of the
-  // window (an object entering the view) fades instead of lasting the whole window.
-  Eigen::MatrixXd A(n, 3);
-  Eigen::MatrixXd Y(n, 3);
+  // Weighted least squares per axis in tau = t - t_ref (well conditioned around the newest
+  // sample; normal equations of 2 or 3 unknowns); weights exp(tau / fit_time_constant_s)
+  // favour recent samples, so a biased start of the window (an object entering the view)
+  // fades instead of lasting the whole window; times sqrt(points / max points), and the
+  // sample's per-axis weight.
   const bool weigh_support = support != nullptr && static_cast<int>(support->size()) == n;
+  const bool weigh_axes = axis_weights != nullptr && static_cast<int>(axis_weights->size()) == n;
   const int max_support = weigh_support ? std::max(1, *std::max_element(support->begin(), support->end())) : 1;
-  for (int k = 0; k < n; ++k) {
-    const double tau = history[k].first - t_ref;
-    double w2 = options.fit_time_constant_s > 0.0 ? std::exp(tau / options.fit_time_constant_s) : 1.0;
-    if (weigh_support) w2 *= std::sqrt(static_cast<double>((*support)[k]) / max_support);
-    const double w = std::sqrt(w2);
-    A(k, 0) = w;
-    A(k, 1) = w * tau;
-    A(k, 2) = w * tau * tau;
-    Y.row(k) = w * history[k].second.transpose();
+  Eigen::Matrix2d N[3];
+  Eigen::Vector2d r[3];
+  Eigen::Matrix3d Nz = Eigen::Matrix3d::Zero();  // the quadratic fit of z
+  Eigen::Vector3d rz = Eigen::Vector3d::Zero();
+  Eigen::Vector2d r_fall = Eigen::Vector2d::Zero();  // z + g/2 tau^2, for the free-fall fit
+  for (int a = 0; a < 3; ++a) {
+    N[a].setZero();
+    r[a].setZero();
   }
   const double half_g = 0.5 * kGravityMps2;
+  for (int k = 0; k < n; ++k) {
+    const double tau = history[k].first - t_ref;
+    double w = options.fit_time_constant_s > 0.0 ? std::exp(tau / options.fit_time_constant_s) : 1.0;
+    if (weigh_support) w *= std::sqrt(static_cast<double>((*support)[k]) / max_support);
+    const Eigen::Vector2d phi(1.0, tau);
+    const Eigen::Matrix2d pp = phi * phi.transpose();
+    const Eigen::Vector3d& y = history[k].second;
+    for (int a = 0; a < 3; ++a) {
+      const double wa = weigh_axes ? w * (*axis_weights)[k][a] : w;
+      N[a] += wa * pp;
+      r[a] += wa * y[a] * phi;
+      if (a == 2) {
+        const Eigen::Vector3d q(1.0, tau, tau * tau);
+        Nz += wa * q * q.transpose();
+        rz += wa * y[2] * q;
+        r_fall += wa * (y[2] + half_g * tau * tau) * phi;
+      }
+    }
+  }
+  Eigen::Matrix<double, 2, 3> C;  // rows a (position at t_ref) and b (velocity)
+  for (int a = 0; a < 3; ++a) C.col(a) = N[a].ldlt().solve(r[a]);
   bool free_fall = false;
   if (n >= 4 && span >= options.min_free_fall_span_s) {
-    const Eigen::Vector3d cz = A.colPivHouseholderQr().solve(Y.col(2));
+    const Eigen::Vector3d cz = Nz.ldlt().solve(rz);
     free_fall = std::abs(2.0 * cz[2] + kGravityMps2) < options.free_fall_tolerance_mps2;
+  } else if (span < options.min_free_fall_span_s && n >= options.free_fall_prior_samples && options.free_fall_prior_vz_mps > 0.0) {
+    free_fall = std::abs(C(1, 2)) >= options.free_fall_prior_vz_mps;
   }
-  const Eigen::MatrixXd L = A.leftCols<2>();
-  const auto qr = L.colPivHouseholderQr();
-  Eigen::MatrixXd rhs = Y;
-  if (free_fall) {
-    // z = a + b tau - g/2 tau^2: fit a, b to z + g/2 tau^2.
-    rhs.col(2) += half_g * A.col(2);
-  }
-  const Eigen::MatrixXd C = qr.solve(rhs);  // 2 x 3: rows a (position at t_ref) and b (velocity)
+  // In free fall z = a + b tau - g/2 tau^2: a and b fit z + g/2 tau^2.
+  if (free_fall) C.col(2) = N[2].ldlt().solve(r_fall);
   prediction.coeffs[0] = C.row(0).transpose();
   prediction.coeffs[1] = C.row(1).transpose();
   prediction.coeffs[2] = free_fall ? Eigen::Vector3d(0.0, 0.0, -half_g) : Eigen::Vector3d::Zero();
   motion = free_fall ? MotionClass::kFreeFall : MotionClass::kConstantVelocity;
 }
 
-void Tracker::Cluster(const std::vector<Eigen::Vector3f>& points, const Eigen::Vector3d* sensor_origin_W) {
+void Tracker::Cluster(const std::vector<Eigen::Vector3f>& points, const Eigen::Vector3d* sensor_origin_W, const SensorView* view) {
   detections_.clear();
-  // Thin to one representative per voxel: sort the points by voxel key.
-  const double inv = 1.0 / options_.voxel_m;
-  voxel_cell_.resize(points.size());
-  for (std::size_t i = 0; i < points.size(); ++i) voxel_cell_[i] = CellOfPoint(points[i], inv);
-  CellPacker packer;
-  const bool packed = packer.Fit(voxel_cell_);  // false only for a frame wider than 2^21 voxels
-  keyed_.resize(points.size());
-  for (std::size_t i = 0; i < points.size(); ++i) {
-    const CellIndex& c = voxel_cell_[i];
-    keyed_[i] = {packed ? packer.Key(c.x, c.y, c.z) : 0, static_cast<int>(i)};
-  }
-  if (packed) {
-    std::sort(keyed_.begin(), keyed_.end());
-  } else {
-    std::sort(keyed_.begin(), keyed_.end(), [&](const auto& a, const auto& b) {
-      return voxel_cell_[a.second] < voxel_cell_[b.second] || (voxel_cell_[a.second] == voxel_cell_[b.second] && a.second < b.second);
-    });
-  }
+  // Thin to one representative (the mean) per voxel: voxels found by open addressing on their
+  // index, numbered in the order of their first point; O(n), no sorting.
+  const float inv = static_cast<float>(1.0 / options_.voxel_m);
+  int bits = 4;
+  while ((std::size_t{1} << bits) < 2 * points.size()) ++bits;
+  if (slot_voxel_.size() < (std::size_t{1} << bits)) slot_voxel_.assign(std::size_t{1} << bits, -1);
+  while ((std::size_t{1} << bits) < slot_voxel_.size()) ++bits;  // a table kept from a larger frame
+  const std::size_t mask = slot_voxel_.size() - 1;
   voxel_of_.resize(points.size());
   voxel_mean_.clear();
+  voxel_cell_.clear();
+  voxel_slot_.clear();
   std::vector<int> voxel_count;
-  for (std::size_t k = 0; k < keyed_.size(); ++k) {
-    if (k == 0 || (packed ? keyed_[k].first != keyed_[k - 1].first : voxel_cell_[keyed_[k].second] != voxel_cell_[keyed_[k - 1].second])) {
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    // In float: the voxels only thin the input, nothing depends on a point's exact voxel.
+    const Eigen::Vector3f& q = points[i];
+    const CellIndex c{FloorToInt(q.x() * inv), FloorToInt(q.y() * inv), FloorToInt(q.z() * inv)};
+    std::size_t h = CellHash(c.x, c.y, c.z, bits);
+    int v = slot_voxel_[h];
+    while (v >= 0 && voxel_cell_[static_cast<std::size_t>(v)] != c) {
+      h = (h + 1) & mask;
+      v = slot_voxel_[h];
+    }
+    if (v < 0) {
+      v = static_cast<int>(voxel_mean_.size());
+      slot_voxel_[h] = v;
+      voxel_slot_.push_back(h);
+      voxel_cell_.push_back(c);
       voxel_mean_.push_back(Eigen::Vector3f::Zero());
       voxel_count.push_back(0);
     }
-    const int i = keyed_[k].second;
-    voxel_of_[static_cast<std::size_t>(i)] = static_cast<int>(voxel_mean_.size() - 1);
-    voxel_mean_.back() += points[static_cast<std::size_t>(i)];
-    ++voxel_count.back();
+    voxel_of_[i] = v;
+    voxel_mean_[static_cast<std::size_t>(v)] += points[i];
+    ++voxel_count[static_cast<std::size_t>(v)];
   }
+  for (std::size_t h : voxel_slot_) slot_voxel_[h] = -1;  // the table is empty again
   for (std::size_t v = 0; v < voxel_mean_.size(); ++v) voxel_mean_[v] /= static_cast<float>(voxel_count[v]);
 
   const int clusters = dbscan_.Run(voxel_mean_, options_.cluster_eps_m, options_.cluster_min_points, labels_);
   stats_.clusters = static_cast<std::size_t>(clusters);
+  // Each point's cluster (-1: noise), gathered once for the passes below.
+  point_label_.resize(points.size());
+  for (std::size_t i = 0; i < points.size(); ++i) point_label_[i] = labels_[static_cast<std::size_t>(voxel_of_[i])];
   std::vector<Eigen::Vector3d> sum(clusters, Eigen::Vector3d::Zero());
   std::vector<int> count(clusters, 0);
   for (std::size_t i = 0; i < points.size(); ++i) {
-    const int c = labels_[static_cast<std::size_t>(voxel_of_[i])];
+    const int c = point_label_[i];
     if (c < 0) continue;
     sum[c] += points[i].cast<double>();
     ++count[c];
@@ -131,42 +165,61 @@ void Tracker::Cluster(const std::vector<Eigen::Vector3f>& points, const Eigen::V
     const Eigen::Vector3d& o = *sensor_origin_W;
     std::vector<Eigen::Vector3d> dir(clusters);
     std::vector<double> front(clusters, std::numeric_limits<double>::infinity());
-    std::vector<double> lateral(clusters, 0.0);
+    std::vector<double> lateral2(clusters, 0.0);                 // squared
+    std::vector<Eigen::Vector3d> lateral_mean(clusters);  // the mean's offset across its ray (zero by construction)
     for (int c = 0; c < clusters; ++c) {
       const Eigen::Vector3d ray = center[c] - o;
       dir[c] = ray.norm() > 1e-9 ? Eigen::Vector3d(ray.normalized()) : Eigen::Vector3d::UnitX();
+      lateral_mean[c] = ray - ray.dot(dir[c]) * dir[c];
     }
     for (std::size_t i = 0; i < points.size(); ++i) {
-      const int c = labels_[static_cast<std::size_t>(voxel_of_[i])];
+      const int c = point_label_[i];
       if (c < 0) continue;
       const Eigen::Vector3d r = points[i].cast<double>() - o;
       const double depth = r.dot(dir[c]);
       front[c] = std::min(front[c], depth);
-      const Eigen::Vector3d off = (r - depth * dir[c]) - (center[c] - o - (center[c] - o).dot(dir[c]) * dir[c]);
-      lateral[c] = std::max(lateral[c], off.norm());
+      lateral2[c] = std::max(lateral2[c], ((r - depth * dir[c]) - lateral_mean[c]).squaredNorm());
     }
     for (int c = 0; c < clusters; ++c) {
       if (count[c] == 0) continue;
-      const Eigen::Vector3d rc = center[c] - o;
-      const Eigen::Vector3d lateral_mean = rc - rc.dot(dir[c]) * dir[c];
-      const double depth = front[c] + std::min(lateral[c], options_.max_depth_completion_m);
-      center[c] = o + lateral_mean + depth * dir[c];
+      const double depth = front[c] + std::min(std::sqrt(lateral2[c]), options_.max_depth_completion_m);
+      center[c] = o + lateral_mean[c] + depth * dir[c];
     }
   }
+  // Half sizes about the centers; with a view, the clusters cut by its border (a point within
+  // the margin of it) and each cluster's extent in the sensor frame.
   std::vector<Eigen::Vector3d> half(clusters, Eigen::Vector3d::Zero());
+  std::vector<unsigned> borders(clusters, 0);
+  const double big = std::numeric_limits<double>::infinity();
+  std::vector<Eigen::Vector3d> lo_S(clusters, Eigen::Vector3d::Constant(big)), hi_S(clusters, Eigen::Vector3d::Constant(-big));
+  const bool with_view = view != nullptr && view->fov.kind != FieldOfView::Kind::kUnbounded;
+  const ViewBorderTest border(with_view ? view->fov : FieldOfView{}, options_.truncation_margin_deg * (3.14159265358979323846 / 180.0));
+  const Eigen::Matrix3d R_SW = with_view ? Eigen::Matrix3d(view->T_WS.R().transpose()) : Eigen::Matrix3d::Identity();
+  const Eigen::Vector3d o_S = with_view ? view->T_WS.p : Eigen::Vector3d::Zero();
   for (std::size_t i = 0; i < points.size(); ++i) {
-    const int c = labels_[static_cast<std::size_t>(voxel_of_[i])];
+    const int c = point_label_[i];
     if (c < 0) continue;
-    half[c] = half[c].cwiseMax((points[i].cast<double>() - center[c]).cwiseAbs());
+    const Eigen::Vector3d p = points[i].cast<double>();
+    half[c] = half[c].cwiseMax((p - center[c]).cwiseAbs());
+    if (!with_view) continue;
+    const Eigen::Vector3d d = R_SW * (p - o_S);
+    borders[c] |= border.Borders(d);
+    lo_S[c] = lo_S[c].cwiseMin(d);
+    hi_S[c] = hi_S[c].cwiseMax(d);
   }
   for (int c = 0; c < clusters; ++c) {
     if (count[c] < options_.min_cluster_points) continue;
-    detections_.push_back(Detection{Cuboid{center[c], half[c]}, count[c]});
+    Detection d{Cuboid{center[c], half[c]}, count[c], borders[c] != 0, borders[c]};
+    if (with_view) {
+      d.lo_S = lo_S[c];
+      d.hi_S = hi_S[c];
+    }
+    detections_.push_back(d);
   }
 }
 
-Status Tracker::Update(double t_s, const std::vector<Eigen::Vector3f>& dynamic_points_W,
-                       const Eigen::Vector3d* sensor_origin_W) {
+Status Tracker::Update(double t_s, const std::vector<Eigen::Vector3f>& dynamic_points_W, const Eigen::Vector3d* sensor_origin_W,
+                       const SensorView* view) {
   if (!std::isfinite(t_s)) return Status::Invalid("tracker: time is not finite");
   if (t_s < last_t_s_) {
     return Status::Invalid("tracker: time goes backwards (" + FormatFieldValue(t_s) + " after " + FormatFieldValue(last_t_s_) + ")");
@@ -181,6 +234,13 @@ Status Tracker::Update(double t_s, const std::vector<Eigen::Vector3f>& dynamic_p
     }
   }
   if (sensor_origin_W != nullptr && !sensor_origin_W->allFinite()) return Status::Invalid("tracker: sensor origin is not finite");
+  if (view != nullptr) {
+    if (!view->T_WS.AllFinite()) return Status::Invalid("tracker: the sensor view's pose is not finite");
+    const FieldOfView& f = view->fov;
+    if (!std::isfinite(f.hfov_rad) || !std::isfinite(f.vfov_rad) || !std::isfinite(f.el_min_rad) || !std::isfinite(f.el_max_rad)) {
+      return Status::Invalid("tracker: the sensor view's field of view is not finite");
+    }
+  }
   // The clustering grid packs 2^21 cells per axis: refuse a frame wider than that up front.
   if (!dynamic_points_W.empty()) {
     Eigen::Vector3f lo = dynamic_points_W.front();
@@ -200,7 +260,7 @@ Status Tracker::Update(double t_s, const std::vector<Eigen::Vector3f>& dynamic_p
   stats_ = TrackerStats{};
   stats_.points = dynamic_points_W.size();
   try {
-    Cluster(dynamic_points_W, sensor_origin_W);
+    Cluster(dynamic_points_W, sensor_origin_W, view);
   } catch (const Error& e) {
     return Status::Invalid(std::string("tracker: ") + e.what());  // a frame too wide to cluster
   }
@@ -222,40 +282,119 @@ Status Tracker::Update(double t_s, const std::vector<Eigen::Vector3f>& dynamic_p
   }
   const Assignment& a = hungarian_.Solve(cost_, options_.gate_m);
   stats_.matched = static_cast<std::size_t>(a.matched);
+  std::vector<int> row_to_col = a.row_to_col;
+  std::vector<int> col_to_row = a.col_to_row;
+  // Reacquisition: a confirmed track left without a detection and a detection left without a
+  // track, near where the track was last measured, are the same object back after a turn out
+  // of view or behind something (its prediction went the wrong way, beyond gate_m). The track
+  // keeps its identity and size and restarts its fit.
+  std::vector<char> reacquired(T, 0);
+  if (options_.reacquire_gate_m > 0.0) {
+    std::vector<int> rows, cols;
+    for (std::size_t i = 0; i < T; ++i) {
+      if (row_to_col[i] < 0 && IsConfirmed(tracks_[i])) rows.push_back(static_cast<int>(i));
+    }
+    for (std::size_t j = 0; j < D; ++j) {
+      if (col_to_row[j] < 0) cols.push_back(static_cast<int>(j));
+    }
+    if (!rows.empty() && !cols.empty()) {
+      Eigen::MatrixXd c2(static_cast<Eigen::Index>(rows.size()), static_cast<Eigen::Index>(cols.size()));
+      // The gate grows with the time unseen: distance / (reacquire_gate_m + reacquire_speed_mps *
+      // unseen time) at most 1.
+      for (std::size_t r = 0; r < rows.size(); ++r) {
+        const std::size_t i = static_cast<std::size_t>(rows[r]);
+        const Eigen::Vector3d& last = histories_[i].back().second;
+        const double reach = options_.reacquire_gate_m + options_.reacquire_speed_mps * (t_s - tracks_[i].last_seen_s);
+        for (std::size_t c = 0; c < cols.size(); ++c) {
+          c2(static_cast<Eigen::Index>(r), static_cast<Eigen::Index>(c)) =
+              (detections_[static_cast<std::size_t>(cols[c])].box.center_W - last).norm() / reach;
+        }
+      }
+      const Assignment& b = hungarian_.Solve(c2, 1.0);
+      for (std::size_t r = 0; r < rows.size(); ++r) {
+        const int c = b.row_to_col[r];
+        if (c < 0) continue;
+        row_to_col[static_cast<std::size_t>(rows[r])] = cols[static_cast<std::size_t>(c)];
+        col_to_row[static_cast<std::size_t>(cols[static_cast<std::size_t>(c)])] = rows[r];
+        reacquired[static_cast<std::size_t>(rows[r])] = 1;
+        ++stats_.reacquired;
+      }
+    }
+  }
 
   for (std::size_t i = 0; i < T; ++i) {
     TrackedObstacle& tr = tracks_[i];
     auto& hist = histories_[i];
     auto& sup = supports_[i];
-    const int j = a.row_to_col[i];
+    auto& quality = axis_weights_[i];
+    const int j = row_to_col[i];
     if (j < 0) {
       // Coasting: carried by its prediction; removed once unseen for too long.
       tr.box.center_W = predicted[i];
       continue;
     }
     const Detection& d = detections_[static_cast<std::size_t>(j)];
+    // A detection cut by the border of a pinhole view, of a track whose size is known: the
+    // hidden side of the object is beyond the cut border, so its center is placed the track's
+    // half size inside the visible edge opposite that border (in the image's axes).
+    Eigen::Vector3d center = d.box.center_W;
+    const double tw = options_.truncated_weight;
+    Eigen::Vector3d weight = d.truncated ? Eigen::Vector3d::Constant(tw) : Eigen::Vector3d::Ones();
+    if (d.truncated && view != nullptr && view->fov.kind == FieldOfView::Kind::kPinhole && full_views_[i] >= options_.min_full_views &&
+        (d.borders & ViewBorderTest::kBehind) == 0) {
+      const Eigen::Matrix3d R_WS = view->T_WS.R();
+      const Eigen::Vector3d H_S = R_WS.transpose().cwiseAbs() * tr.box.half_size;  // the track's box seen along S's axes
+      Eigen::Vector3d c_S = R_WS.transpose() * (center - view->T_WS.p);
+      Eigen::Vector3d weight_S = Eigen::Vector3d::Constant(tw);  // the depth stays as biased as it was
+      const auto complete = [&](int axis, unsigned plus, unsigned minus) {
+        const bool p = (d.borders & plus) != 0;
+        const bool m = (d.borders & minus) != 0;
+        if (p == m) {
+          if (!p) weight_S[axis] = 1.0;  // not cut along this axis of the image
+          return;                        // (cut on both sides: nothing to anchor on)
+        }
+        c_S[axis] = p ? d.lo_S[axis] + H_S[axis] : d.hi_S[axis] - H_S[axis];
+        weight_S[axis] = 1.0;
+      };
+      complete(1, ViewBorderTest::kPlusY, ViewBorderTest::kMinusY);
+      complete(2, ViewBorderTest::kPlusZ, ViewBorderTest::kMinusZ);
+      center = R_WS * c_S + view->T_WS.p;
+      // Each axis of W mixes the axes of S by the squared rotation entries (rows of unit norm).
+      weight = R_WS.cwiseAbs2() * weight_S;
+    }
     // A restart needs a velocity to deviate from: with one sample the prediction is just the
     // last position, and a fast object would otherwise be restarted every frame.
-    if (hist.size() >= 2 && (d.box.center_W - predicted[i]).norm() > options_.maneuver_threshold_m &&
-        static_cast<int>(hist.size()) > options_.maneuver_keep) {
+    if (reacquired[i] != 0) {
+      hist.clear();
+      sup.clear();
+      quality.clear();
+      tr.detections = 0;  // confirmed again like a new track: its first predictions lack a velocity
+    } else if (hist.size() >= 2 && (center - predicted[i]).norm() > options_.maneuver_threshold_m &&
+               static_cast<int>(hist.size()) > options_.maneuver_keep) {
       hist.erase(hist.begin(), hist.end() - options_.maneuver_keep);
       sup.erase(sup.begin(), sup.end() - options_.maneuver_keep);
+      quality.erase(quality.begin(), quality.end() - options_.maneuver_keep);
     }
-    hist.emplace_back(t_s, d.box.center_W);
+    hist.emplace_back(t_s, center);
     sup.push_back(d.points);
+    quality.push_back(weight);
     while (!hist.empty() && t_s - hist.front().first > options_.fit_window_s) {
       hist.pop_front();
       sup.pop_front();
+      quality.pop_front();
     }
-    Fit(hist, options_, tr.prediction, tr.motion, &sup);
-    tr.box.center_W = d.box.center_W;
-    tr.box.half_size = (1.0 - options_.size_smoothing) * tr.box.half_size + options_.size_smoothing * d.box.half_size;
+    Fit(hist, options_, tr.prediction, tr.motion, &sup, &quality);
+    tr.box.center_W = center;
+    if (!d.truncated) {
+      tr.box.half_size = (1.0 - options_.size_smoothing) * tr.box.half_size + options_.size_smoothing * d.box.half_size;
+      ++full_views_[i];
+    }
     tr.v_W = tr.prediction.Velocity(t_s);
     tr.last_seen_s = t_s;
     ++tr.detections;
   }
   for (std::size_t j = 0; j < D; ++j) {
-    if (a.col_to_row[j] >= 0) continue;
+    if (col_to_row[j] >= 0) continue;
     TrackedObstacle tr;
     tr.id = next_id_++;
     tr.box = detections_[j].box;
@@ -266,6 +405,8 @@ Status Tracker::Update(double t_s, const std::vector<Eigen::Vector3f>& dynamic_p
     tracks_.push_back(tr);
     histories_.push_back({{t_s, tr.box.center_W}});
     supports_.push_back({detections_[j].points});
+    axis_weights_.push_back({detections_[j].truncated ? Eigen::Vector3d::Constant(options_.truncated_weight) : Eigen::Vector3d::Ones()});
+    full_views_.push_back(detections_[j].truncated ? 0 : 1);
     ++stats_.born;
   }
   return Status::Ok();
@@ -283,12 +424,16 @@ void Tracker::RemoveTracks(Pred&& remove) {
       tracks_[w] = std::move(tracks_[i]);
       histories_[w] = std::move(histories_[i]);
       supports_[w] = std::move(supports_[i]);
+      axis_weights_[w] = std::move(axis_weights_[i]);
+      full_views_[w] = full_views_[i];
     }
     ++w;
   }
   tracks_.resize(w);
   histories_.resize(w);
   supports_.resize(w);
+  axis_weights_.resize(w);
+  full_views_.resize(w);
 }
 
 std::vector<TrackedObstacle> Tracker::ConfirmedTracks() const {

@@ -118,6 +118,28 @@ TEST(DetectEvalTest, TrackerRunsOnDetectorLabels) {
   EXPECT_GT(r.matched_fraction, 0.3);
 }
 
+// Free-fall prediction on a thrown ball (issue target: 0.5 s ahead, below 0.2 m): the first
+// throw of ball_throw (released at 1.0 s, about 1.1 s in the air). The 0.3 s after the release
+// are "recovering", like the 0.3 s after a reversal: the track has to see the ball move first.
+TEST(TrackEvalTest, AThrownBallIsPredictedInFreeFall) {
+  const std::string dir = (fs::temp_directory_path() / ("dynfly_ball_throw_" + std::to_string(::getpid()))).string();
+  sim::RecordOptions ro;
+  ro.out_dir = dir;
+  ro.duration_s = 2.4;
+  sim::Record(sim::LoadScene("ball_throw"), ro);
+  const TrackEvalResult r = EvaluateTracking(dir, TrackEvalOptions{});
+  std::error_code ec;
+  fs::remove_all(dir, ec);
+  EXPECT_EQ(r.id_switches, 0u);
+  ASSERT_TRUE(r.prediction_error.count("free_fall"));
+  const ErrorStats& fall = r.prediction_error.at("free_fall").at("0.5");
+  EXPECT_GE(fall.count, 5u);
+  EXPECT_LT(fall.mean_m, 0.2);
+  EXPECT_LT(fall.max_m, 0.4);
+  ASSERT_TRUE(r.prediction_error.count("recovering"));
+  EXPECT_GE(r.prediction_error.at("recovering").at("0.5").count, 5u);
+}
+
 TEST(SetFieldTest, SetsEachTypeAndNamesBadInput) {
   detect::DetectorOptions o;
   SetField(o, "voxel_m=0.25");

@@ -565,20 +565,59 @@ TEST(TrackerFit, FreeFallNeedsFourSamplesAndTheMinimumSpan) {
   const Motion ball = Ballistic({0.0, 0.0, 2.0}, {0.0, 0.0, 3.0}, kG);
   PolynomialTrajectory p;
   MotionClass m;
+  TrackerOptions no_prior;  // the quadratic test alone
+  no_prior.free_fall_prior_vz_mps = 0.0;
   // Three samples over 0.4 s: too few for the quadratic test.
-  Tracker::Fit(Sample(ball, 3, 0.0, 0.2), TrackerOptions{}, p, m);
+  Tracker::Fit(Sample(ball, 3, 0.0, 0.2), no_prior, p, m);
   EXPECT_EQ(m, MotionClass::kConstantVelocity);
   // Ten samples over 0.15 s: shorter than min_free_fall_span_s = 0.2 s.
-  Tracker::Fit(Sample(ball, 10, 0.0, 0.15 / 9), TrackerOptions{}, p, m);
+  Tracker::Fit(Sample(ball, 10, 0.0, 0.15 / 9), no_prior, p, m);
   EXPECT_EQ(m, MotionClass::kConstantVelocity);
   // The same history passes with a shorter required span, and four samples are enough.
-  TrackerOptions short_span;
+  TrackerOptions short_span = no_prior;
   short_span.min_free_fall_span_s = 0.1;
   Tracker::Fit(Sample(ball, 10, 0.0, 0.15 / 9), short_span, p, m);
   EXPECT_EQ(m, MotionClass::kFreeFall);
   Tracker::Fit(Sample(ball, 4, 0.0, 0.1), TrackerOptions{}, p, m);
   EXPECT_EQ(m, MotionClass::kFreeFall);
   EXPECT_LT((p.Position(1.3) - ball(1.3)).norm(), 1e-9);
+}
+
+TEST(TrackerFit, ShortHistoryOfAFastVerticalMoverIsFreeFall) {
+  // Shorter than min_free_fall_span_s (0.2 s), the vertical speed decides: a ball thrown up at
+  // 4.5 m/s seen for 0.1 s (4 samples at 30 Hz) is in free fall, and predicted exactly.
+  const Motion thrown = Ballistic({8.0, -3.0, 1.0}, {0.0, 4.0, 4.5}, kG);
+  PolynomialTrajectory p;
+  MotionClass m;
+  Tracker::Fit(Sample(thrown, 4, 0.0, 1.0 / 30), TrackerOptions{}, p, m);
+  EXPECT_EQ(m, MotionClass::kFreeFall);
+  EXPECT_LT((p.Position(0.6) - thrown(0.6)).norm(), 1e-9);
+  // Falling fast counts too (a dropped object 0.3 s into its fall moves down at 2.9 m/s).
+  const Motion dropped = Ballistic({0.0, 0.0, 3.0}, {0.0, 0.0, -2.9}, kG);
+  Tracker::Fit(Sample(dropped, 3, 0.0, 1.0 / 30), TrackerOptions{}, p, m);
+  EXPECT_EQ(m, MotionClass::kFreeFall);
+  // Two samples are not enough (free_fall_prior_samples = 3), nor is a slow rise (a person on
+  // a ramp, a lift), nor a fast level motion (a reciprocating sphere at 6 m/s).
+  Tracker::Fit(Sample(thrown, 2, 0.0, 1.0 / 30), TrackerOptions{}, p, m);
+  EXPECT_EQ(m, MotionClass::kConstantVelocity);
+  const Motion ramp = Ballistic({0.0, 0.0, 1.0}, {1.5, 0.0, 1.0}, Eigen::Vector3d::Zero());
+  Tracker::Fit(Sample(ramp, 5, 0.0, 1.0 / 30), TrackerOptions{}, p, m);
+  EXPECT_EQ(m, MotionClass::kConstantVelocity);
+  const Motion level = Ballistic({8.0, 4.0, 2.0}, {0.0, -6.0, 0.0}, Eigen::Vector3d::Zero());
+  Tracker::Fit(Sample(level, 5, 0.0, 1.0 / 30), TrackerOptions{}, p, m);
+  EXPECT_EQ(m, MotionClass::kConstantVelocity);
+  // Once the history spans min_free_fall_span_s, the quadratic test decides, whatever the speed:
+  // a drone climbing steadily at 3 m/s for 0.3 s is not falling.
+  const Motion climb = Ballistic({0.0, 0.0, 1.0}, {0.0, 0.0, 3.0}, Eigen::Vector3d::Zero());
+  Tracker::Fit(Sample(climb, 10, 0.0, 1.0 / 30), TrackerOptions{}, p, m);
+  EXPECT_EQ(m, MotionClass::kConstantVelocity);
+  // ... and before that the prior takes it for free fall (the price of the prior), unless off.
+  Tracker::Fit(Sample(climb, 4, 0.0, 1.0 / 30), TrackerOptions{}, p, m);
+  EXPECT_EQ(m, MotionClass::kFreeFall);
+  TrackerOptions off;
+  off.free_fall_prior_vz_mps = 0.0;
+  Tracker::Fit(Sample(climb, 4, 0.0, 1.0 / 30), off, p, m);
+  EXPECT_EQ(m, MotionClass::kConstantVelocity);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -913,6 +952,16 @@ TEST(TrackerOptionsTest, InvalidOptionsNameTheFieldAndThrowFromTheConstructor) {
       {"fit_window_s", [](TrackerOptions& o) { o.fit_window_s = -2.0; }},
       {"free_fall_tolerance_mps2", [](TrackerOptions& o) { o.free_fall_tolerance_mps2 = 0.0; }},
       {"min_free_fall_span_s", [](TrackerOptions& o) { o.min_free_fall_span_s = -0.2; }},
+      {"free_fall_prior_vz_mps", [](TrackerOptions& o) { o.free_fall_prior_vz_mps = -2.0; }},
+      {"free_fall_prior_vz_mps", [&](TrackerOptions& o) { o.free_fall_prior_vz_mps = nan; }},
+      {"free_fall_prior_samples", [](TrackerOptions& o) { o.free_fall_prior_samples = 1; }},
+      {"reacquire_gate_m", [](TrackerOptions& o) { o.reacquire_gate_m = -1.0; }},
+      {"reacquire_speed_mps", [](TrackerOptions& o) { o.reacquire_speed_mps = -3.0; }},
+      {"truncation_margin_deg", [](TrackerOptions& o) { o.truncation_margin_deg = 50.0; }},
+      {"truncation_margin_deg", [&](TrackerOptions& o) { o.truncation_margin_deg = nan; }},
+      {"truncated_weight", [](TrackerOptions& o) { o.truncated_weight = 0.0; }},
+      {"truncated_weight", [](TrackerOptions& o) { o.truncated_weight = 1.5; }},
+      {"min_full_views", [](TrackerOptions& o) { o.min_full_views = 0; }},
       {"maneuver_threshold_m", [](TrackerOptions& o) { o.maneuver_threshold_m = 0.0; }},
       {"maneuver_keep", [](TrackerOptions& o) { o.maneuver_keep = -1; }},
       {"voxel_m", [](TrackerOptions& o) { o.voxel_m = 0.0; }},

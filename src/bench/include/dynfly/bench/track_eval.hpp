@@ -10,10 +10,11 @@
 // - false_tracks: confirmed tracks never matched to any object;
 // - prediction error at each horizon: |track prediction(t + h) - true position(t + h)| over
 //   matched pairs, by the true motion: constant_velocity (the true velocity is the same over
-//   [t - settle_s, t + h]), recovering (the same over [t, t + h] but it changed within
-//   settle_s before t: the fit is still forgetting a reversal), free_fall (vertical
-//   acceleration -g over [t, t + h]), maneuver (the velocity changes within [t, t + h], e.g.
-//   a reversal: not predictable, reported separately).
+//   [t - settle_s, t + h]), free_fall (vertical acceleration -g and level velocity unchanged
+//   over [t - settle_s, t + h]), recovering (one of the two over [t, t + h], but the motion
+//   changed within settle_s before t: the fit is still forgetting a reversal or a release),
+//   maneuver (the motion changes within [t, t + h], e.g. a reversal or a landing: not
+//   predictable, reported separately).
 #pragma once
 
 #include <map>
@@ -26,7 +27,8 @@ namespace dynfly::bench {
 
 struct TrackEvalOptions {
   std::string labels = "truth";          // truth | detector
-  std::string detector_preset = "auto";  // with labels = detector: a DetectorOptions preset, auto from sequence.json
+  std::string detector_preset = "auto";  // the sensor's DetectorOptions preset (detector, field of view), auto from sequence.json
+  bool sensor_view = true;               // give the tracker the sensor's field of view (from the preset)
   track::TrackerOptions tracker;
   int min_visible_points = 8;            // an object with fewer returns is not visible this frame
   int min_visible_frames = 5;            // an object visible fewer frames cannot be missed

@@ -115,6 +115,7 @@ class Navigator {
   NavigatorOptions options_;
   std::unique_ptr<detect::MovingPointDetector> detector_;
   std::unique_ptr<track::Tracker> tracker_;
+  track::SensorView view_;  // the sensor's field of view and its pose at the current frame
   std::unique_ptr<map::OccupancyMap> map_;
   std::unique_ptr<plan::AStar> astar_;
   std::unique_ptr<plan::CorridorBuilder> corridor_builder_;

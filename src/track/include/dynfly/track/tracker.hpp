@@ -13,6 +13,10 @@
 //   free_fall_tolerance_mps2 / 2 of -g/2, the track is in free fall and its vertical motion
 //   is refit with the coefficient fixed at exactly -g/2 (the horizontal axes linear);
 //   otherwise it moves at constant velocity and every axis is refit linearly.
+//   On a history shorter than min_free_fall_span_s (too short for the quadratic test: right
+//   after a release or a restart) the vertical speed decides instead: a track rising or
+//   falling at free_fall_prior_vz_mps or faster is taken as in free fall (people, cars and
+//   reciprocating objects move level; a thrown ball rises at several m/s).
 // Depth completion (when the caller gives the sensor origin): a sensor sees only the near side
 // of an object, so the mean of its points sits in front of its center (by r/2 for a sphere).
 // With view direction d from the origin to the cluster, the center is placed at the nearest
@@ -30,6 +34,8 @@
 #include <deque>
 #include <vector>
 
+#include "dynfly/core/field_of_view.hpp"
+#include "dynfly/core/geometry.hpp"
 #include "dynfly/core/obstacle.hpp"
 #include "dynfly/core/options.hpp"
 #include "dynfly/track/dbscan.hpp"
@@ -38,11 +44,13 @@
 namespace dynfly::track {
 
 struct TrackerOptions {
-  double voxel_m = 0.15;                  // thinning voxel before clustering; our choice (measured: 0.1 costs 1.5x, same scores)
+  double voxel_m = 0.2;                   // thinning voxel before clustering; our choice (measured: 0.15 costs 1.15x, same scores)
   double cluster_eps_m = 0.35;            // DBSCAN radius; our choice: 2-3x a depth pixel's footprint at 5 m
   int cluster_min_points = 3;             // DBSCAN core count in voxels (itself included); our choice
   int min_cluster_points = 8;             // smaller clusters are not detections; our choice
   double gate_m = 1.5;                    // assignment gate on the cost; 6 m/s objects move 0.6 m in 0.1 s
+  double reacquire_gate_m = 1.5;          // a lost confirmed track takes a new cluster this near its last measurement (0: off); our choice
+  double reacquire_speed_mps = 3.0;       // ... plus this times the time it has been unseen; our choice
   double size_weight = 0.5;               // weight of the size error in the cost; our choice
   int confirm_detections = 3;             // spec 20: predicts only after 3 detections
   double max_coast_s = 1.0;               // spec 20: removed after 1.0 s without detection
@@ -50,11 +58,16 @@ struct TrackerOptions {
   double fit_time_constant_s = 0.5;       // recency weight exp(-age / this) in the fit; 0: equal; our choice
   double free_fall_tolerance_mps2 = 3.0;  // |2 c2_z + g| below this: free fall; our choice
   double min_free_fall_span_s = 0.2;      // the quadratic test needs this much history; our choice
+  double free_fall_prior_vz_mps = 2.0;    // shorter history: |v_z| at least this is free fall (0: off); our choice
+  int free_fall_prior_samples = 3;        // samples the vertical-speed prior needs; our choice
   double maneuver_threshold_m = 0.35;     // innovation that restarts the fit; our choice
   int maneuver_keep = 0;                  // older centers kept when the fit restarts (0: only the new one)
   double size_smoothing = 0.3;            // weight of a new size in the running size; our choice
   bool complete_depth = true;             // depth completion when the sensor origin is given
   double max_depth_completion_m = 0.5;    // cap of the assumed hidden depth; our choice (a person, a ball)
+  double truncation_margin_deg = 1.0;     // a cluster this close to the view's border is cut by it; our choice (2 depth pixels)
+  double truncated_weight = 0.05;         // fit weight of a cut cluster's center; our choice
+  int min_full_views = 3;                 // uncut detections before a cut one's center is completed from the track's size; our choice
 
   template <class Self, class V>
   static void VisitFields(Self& s, V& v) {
@@ -63,6 +76,9 @@ struct TrackerOptions {
     v("cluster_min_points", s.cluster_min_points, "-", "DBSCAN core count in voxels, the voxel itself included");
     v("min_cluster_points", s.min_cluster_points, "-", "clusters with fewer points are dropped");
     v("gate_m", s.gate_m, "m", "association gate on the cost");
+    v("reacquire_gate_m", s.reacquire_gate_m, "m",
+      "an unmatched confirmed track takes an unmatched cluster this near its last measurement, restarting its fit; 0 disables");
+    v("reacquire_speed_mps", s.reacquire_speed_mps, "m/s", "growth of the reacquisition gate with the time the track has been unseen");
     v("size_weight", s.size_weight, "-", "weight of the size error in the association cost");
     v("confirm_detections", s.confirm_detections, "-", "detections before a track is confirmed and predicts");
     v("max_coast_s", s.max_coast_s, "s", "a track without detection for longer is removed");
@@ -70,11 +86,19 @@ struct TrackerOptions {
     v("fit_time_constant_s", s.fit_time_constant_s, "s", "recency weight exp(-age / this) of the fit; 0 weighs all equally");
     v("free_fall_tolerance_mps2", s.free_fall_tolerance_mps2, "m/s^2", "free fall when |2 c2_z + g| is below this");
     v("min_free_fall_span_s", s.min_free_fall_span_s, "s", "history span needed for the free-fall test");
+    v("free_fall_prior_vz_mps", s.free_fall_prior_vz_mps, "m/s",
+      "on a shorter history, a track rising or falling at least this fast is in free fall; 0 disables");
+    v("free_fall_prior_samples", s.free_fall_prior_samples, "-", "samples the vertical-speed prior needs");
     v("maneuver_threshold_m", s.maneuver_threshold_m, "m", "innovation that restarts the fit");
     v("maneuver_keep", s.maneuver_keep, "-", "older centers kept when the fit restarts");
     v("size_smoothing", s.size_smoothing, "-", "weight of a new measurement in the running size");
     v("complete_depth", s.complete_depth, "-", "place centers behind the visible surface when the sensor origin is known");
     v("max_depth_completion_m", s.max_depth_completion_m, "m", "cap of the hidden depth assumed by depth completion");
+    v("truncation_margin_deg", s.truncation_margin_deg, "deg",
+      "with the sensor's view given, a cluster with a point this close to its border is cut by it");
+    v("truncated_weight", s.truncated_weight, "-", "fit weight of the center of a cluster cut by the view's border (1: as any other)");
+    v("min_full_views", s.min_full_views, "-",
+      "uncut detections of a track before the center of a cut one is completed from the track's size (pinhole views)");
   }
   Status Validate() const;
 };
@@ -83,6 +107,15 @@ struct TrackerOptions {
 struct Detection {
   Cuboid box;
   int points = 0;
+  bool truncated = false;  // cut by the border of the sensor's view: its center and size are biased
+  unsigned borders = 0;    // which borders (ViewBorderTest::Border bits)
+  Eigen::Vector3d lo_S = Eigen::Vector3d::Zero(), hi_S = Eigen::Vector3d::Zero();  // extent of its points in the sensor frame (with a view)
+};
+
+// Where the sensor looked in a frame (optional input of Update).
+struct SensorView {
+  Pose T_WS;
+  FieldOfView fov;
 };
 
 struct TrackerStats {
@@ -90,6 +123,7 @@ struct TrackerStats {
   std::size_t clusters = 0;
   std::size_t detections = 0;
   std::size_t matched = 0;
+  std::size_t reacquired = 0;  // lost tracks matched again near their last measurement
   std::size_t born = 0;
   std::size_t removed = 0;
 };
@@ -103,9 +137,12 @@ class Tracker {
   // 2^21 clustering cells) is refused with a Status naming
   // it, and the state is left as it was. Tracks unseen for more than max_coast_s are removed
   // first, then the frame is associated.
-  // sensor_origin_W, if given, enables depth completion.
+  // sensor_origin_W, if given, enables depth completion. view, if given, tells clusters cut by
+  // the border of the sensor's view (an object half out of the image): their centers are
+  // biased towards the visible part, so they count in the fit with truncated_weight only,
+  // and they leave the track's size as it was.
   Status Update(double t_s, const std::vector<Eigen::Vector3f>& dynamic_points_W,
-                const Eigen::Vector3d* sensor_origin_W = nullptr);
+                const Eigen::Vector3d* sensor_origin_W = nullptr, const SensorView* view = nullptr);
 
   // Every live track, confirmed or not.
   const std::vector<TrackedObstacle>& tracks() const { return tracks_; }
@@ -119,11 +156,14 @@ class Tracker {
   // Fits a prediction to (time, center) samples as the tracker does; exposed for tests.
   // `support`, if given, holds each sample's point count: samples are also weighted by
   // sqrt(count / max count), so a partly seen object (entering the view) counts less.
+  // `axis_weights`, if given, holds each sample's weight per axis of W (1: a whole view; less
+  // where the view's border cut the object: see truncated_weight).
   static void Fit(const std::deque<std::pair<double, Eigen::Vector3d>>& history, const TrackerOptions& options,
-                  PolynomialTrajectory& prediction, MotionClass& motion, const std::deque<int>* support = nullptr);
+                  PolynomialTrajectory& prediction, MotionClass& motion, const std::deque<int>* support = nullptr,
+                  const std::deque<Eigen::Vector3d>* axis_weights = nullptr);
 
  private:
-  void Cluster(const std::vector<Eigen::Vector3f>& points, const Eigen::Vector3d* sensor_origin_W);
+  void Cluster(const std::vector<Eigen::Vector3f>& points, const Eigen::Vector3d* sensor_origin_W, const SensorView* view);
   template <class Pred>
   void RemoveTracks(Pred&& remove);
 
@@ -131,6 +171,8 @@ class Tracker {
   std::vector<TrackedObstacle> tracks_;
   std::vector<std::deque<std::pair<double, Eigen::Vector3d>>> histories_;  // parallel to tracks_
   std::vector<std::deque<int>> supports_;                                  // point counts, parallel to histories_
+  std::vector<std::deque<Eigen::Vector3d>> axis_weights_;                  // per-axis fit weights, parallel to histories_
+  std::vector<int> full_views_;                                            // uncut detections of each track
   std::vector<Detection> detections_;
   std::uint32_t next_id_ = 1;
   double last_t_s_ = -1e300;
@@ -138,9 +180,11 @@ class Tracker {
   HungarianSolver hungarian_;
   std::vector<int> labels_;                 // cluster of each voxel representative
   std::vector<int> voxel_of_;               // voxel index of each point
+  std::vector<int> point_label_;            // cluster of each point, -1: noise
   std::vector<Eigen::Vector3f> voxel_mean_;  // voxel representatives
-  std::vector<std::pair<std::uint64_t, int>> keyed_;
-  std::vector<CellIndex> voxel_cell_;
+  std::vector<CellIndex> voxel_cell_;       // voxel index of each representative
+  std::vector<int> slot_voxel_;             // open-addressing table: voxel in each slot, -1 empty
+  std::vector<std::size_t> voxel_slot_;     // the slots in use
   Eigen::MatrixXd cost_;
   TrackerStats stats_;
 };

@@ -1,0 +1,214 @@
+// Tracker with the sensor's view (tracker.hpp): clusters cut by the border of a pinhole view
+// are told, their centers completed from the track's size, and a lost track is reacquired
+// near where it was last measured. The objects are spheres whose visible half (towards the
+// camera) is sampled and clipped to the camera's field of view, so the truth is known exactly.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <vector>
+
+#include "dynfly/core/field_of_view.hpp"
+#include "dynfly/core/geometry.hpp"
+#include "dynfly/track/tracker.hpp"
+
+namespace dynfly::track {
+namespace {
+
+using Points = std::vector<Eigen::Vector3f>;
+constexpr double kDt = 1.0 / 30.0;
+constexpr double kDeg = M_PI / 180.0;
+
+// A camera at the origin looking along +x (the simulator's depth camera: 87 x 58 degrees).
+SensorView Camera() {
+  SensorView v;
+  v.T_WS = Pose::Identity();
+  v.fov = FieldOfView::Pinhole(87.0 * kDeg, 58.0 * kDeg);
+  return v;
+}
+
+// The half of a sphere of radius r at c that faces the origin, sampled every ~3 cm, keeping the
+// points inside the camera's field of view only.
+Points SeenSphere(const Eigen::Vector3d& c, double r, const SensorView& view) {
+  const Eigen::Vector3d d = c.normalized();
+  const Eigen::Vector3d e1 = d.unitOrthogonal();
+  const Eigen::Vector3d e2 = d.cross(e1);
+  const double th = std::tan(0.5 * view.fov.hfov_rad);
+  const double tv = std::tan(0.5 * view.fov.vfov_rad);
+  Points out;
+  const int rings = 16;
+  for (int k = 0; k <= rings; ++k) {
+    const double theta = 0.5 * M_PI * k / rings;
+    const int n = k == 0 ? 1 : std::max(3, static_cast<int>(std::ceil(2.0 * M_PI * r * std::sin(theta) / 0.03)));
+    for (int j = 0; j < n; ++j) {
+      const double phi = 2.0 * M_PI * j / n;
+      const Eigen::Vector3d q = c + r * (-std::cos(theta) * d + std::sin(theta) * (std::cos(phi) * e1 + std::sin(phi) * e2));
+      if (q.x() > 0.0 && std::abs(q.y()) <= th * q.x() && std::abs(q.z()) <= tv * q.x()) out.push_back(q.cast<float>());
+    }
+  }
+  return out;
+}
+
+const Eigen::Vector3d kOrigin = Eigen::Vector3d::Zero();
+
+TEST(TrackerView, ClustersAtTheBorderOfTheViewAreTruncated) {
+  const SensorView view = Camera();
+  const double r = 0.4;
+  // Well inside the view: not cut.
+  Tracker inside;
+  ASSERT_TRUE(inside.Update(0.0, SeenSphere({5.0, 0.0, 0.0}, r, view), &kOrigin, &view).ok());
+  ASSERT_EQ(inside.detections().size(), 1u);
+  EXPECT_FALSE(inside.detections()[0].truncated);
+  EXPECT_EQ(inside.detections()[0].borders, 0u);
+  // Half out on the +y side (azimuth 43.5 degrees at 5 m is y = 4.75 m): cut at +y only.
+  Tracker edge;
+  ASSERT_TRUE(edge.Update(0.0, SeenSphere({5.0, 4.75, 0.0}, r, view), &kOrigin, &view).ok());
+  ASSERT_EQ(edge.detections().size(), 1u);
+  EXPECT_TRUE(edge.detections()[0].truncated);
+  EXPECT_EQ(edge.detections()[0].borders, unsigned{ViewBorderTest::kPlusY});
+  // At the bottom of the view.
+  Tracker low;
+  ASSERT_TRUE(low.Update(0.0, SeenSphere({5.0, 0.0, -2.77}, r, view), &kOrigin, &view).ok());
+  ASSERT_EQ(low.detections().size(), 1u);
+  EXPECT_EQ(low.detections()[0].borders, unsigned{ViewBorderTest::kMinusZ});
+  // Without a view nothing is known to be cut.
+  Tracker blind;
+  ASSERT_TRUE(blind.Update(0.0, SeenSphere({5.0, 4.75, 0.0}, r, view), &kOrigin).ok());
+  ASSERT_EQ(blind.detections().size(), 1u);
+  EXPECT_FALSE(blind.detections()[0].truncated);
+}
+
+// A sphere crossing the view at constant velocity towards +y and out of it at the side: while
+// it leaves, the centers of its cut clusters are biased towards the visible part; completed
+// from the track's size they stay on the true path, and so does the prediction.
+struct CrossingResult {
+  double max_lateral_error_while_cut = 0.0;  // of the track's center, along y (the cut axis)
+  double max_prediction_error_while_cut = 0.0;  // at 1.0 s ahead
+  int cut_frames = 0;
+  Eigen::Vector3d half_size = Eigen::Vector3d::Zero();
+};
+
+CrossingResult Cross(const SensorView* view) {
+  const SensorView camera = Camera();
+  const double r = 0.4;
+  const Eigen::Vector3d p0(5.0, 1.0, 0.3), v(0.0, 3.0, 0.0);
+  Tracker tracker;
+  CrossingResult res;
+  for (int k = 0; k < 40; ++k) {
+    const double t = k * kDt;
+    const Eigen::Vector3d c = p0 + v * t;
+    const Points points = SeenSphere(c, r, camera);
+    if (points.size() < 20) break;  // nearly gone
+    EXPECT_TRUE(tracker.Update(t, points, &kOrigin, view).ok());
+    if (tracker.ConfirmedTracks().size() != 1) continue;
+    const TrackedObstacle tr = tracker.ConfirmedTracks()[0];
+    // Cut by the border: the true sphere reaches beyond azimuth 43.5 - 1 degrees.
+    const bool cut = c.y() + r > std::tan(42.5 * kDeg) * (c.x() - r);
+    if (!cut) continue;
+    ++res.cut_frames;
+    res.max_lateral_error_while_cut = std::max(res.max_lateral_error_while_cut, std::abs(tr.box.center_W.y() - c.y()));
+    res.max_prediction_error_while_cut =
+        std::max(res.max_prediction_error_while_cut, (tr.prediction.Position(t + 1.0) - (c + v)).norm());
+    res.half_size = tr.box.half_size;
+  }
+  return res;
+}
+
+TEST(TrackerView, CutCentersAreCompletedFromTheTracksSize) {
+  const SensorView view = Camera();
+  const CrossingResult with_view = Cross(&view);
+  const CrossingResult blind = Cross(nullptr);
+  ASSERT_GE(with_view.cut_frames, 5);
+  // Lateral completion from the known size: the center stays on the true path across the view
+  // (its depth keeps the depth completion's bias, up to 0.2 m for the last sliver, weighted
+  // down in the fit), and the prediction within 0.06 m at 1 s.
+  EXPECT_LT(with_view.max_lateral_error_while_cut, 0.01);
+  EXPECT_LT(with_view.max_prediction_error_while_cut, 0.06);
+  // Without the view the cut clusters pull the centers and the velocity back.
+  EXPECT_GT(blind.max_lateral_error_while_cut, 0.15);
+  EXPECT_GT(blind.max_prediction_error_while_cut, 0.25);
+  // The size is the whole sphere's, not the cut clusters' (0.4 m; the visible half of a sphere
+  // is a little less deep than wide).
+  EXPECT_GT(with_view.half_size.y(), 0.35);
+  EXPECT_LT(blind.half_size.y(), with_view.half_size.y() - 0.05);
+}
+
+TEST(TrackerView, ATrackLostOutOfViewIsReacquiredNearItsLastMeasurement) {
+  const SensorView view = Camera();
+  const double r = 0.3;
+  // Across the view towards +y, out of it for 0.4 s (turning back unseen), then back in 1.2 m
+  // from where it was last measured, moving the other way.
+  const Eigen::Vector3d p0(6.0, 0.0, 0.0);
+  for (const bool enabled : {true, false}) {
+    SCOPED_TRACE(enabled ? "reacquisition on" : "reacquisition off");
+    TrackerOptions o;
+    if (!enabled) o.reacquire_gate_m = 0.0;
+    Tracker tracker(o);
+    double t = 0.0;
+    for (int k = 0; k < 15; ++k, t += kDt) ASSERT_TRUE(tracker.Update(t, SeenSphere(p0 + Eigen::Vector3d(0.0, 2.0 * t, 0.0), r, view), &kOrigin, &view).ok());
+    ASSERT_EQ(tracker.ConfirmedTracks().size(), 1u);
+    const std::uint32_t id = tracker.ConfirmedTracks()[0].id;
+    const Eigen::Vector3d last = tracker.ConfirmedTracks()[0].box.center_W;
+    for (int k = 0; k < 12; ++k, t += kDt) ASSERT_TRUE(tracker.Update(t, {}, &kOrigin, &view).ok());
+    const Eigen::Vector3d back = last + Eigen::Vector3d(0.0, -1.2, 0.0);
+    ASSERT_TRUE(tracker.Update(t, SeenSphere(back, r, view), &kOrigin, &view).ok());
+    ASSERT_EQ(tracker.detections().size(), 1u);
+    if (enabled) {
+      EXPECT_EQ(tracker.stats().reacquired, 1u);
+      ASSERT_EQ(tracker.tracks().size(), 1u);
+      EXPECT_EQ(tracker.tracks()[0].id, id);
+      // Confirmed again like a new track, so no velocity from a single sample is published.
+      EXPECT_TRUE(tracker.ConfirmedTracks().empty());
+    } else {
+      EXPECT_EQ(tracker.stats().reacquired, 0u);
+      EXPECT_EQ(tracker.tracks().size(), 2u);  // the lost one coasts; a new one is born
+    }
+    // Moving back at 2 m/s: after a few frames the (reacquired or new) track predicts that.
+    for (int k = 1; k <= 8; ++k) {
+      ASSERT_TRUE(tracker.Update(t + k * kDt, SeenSphere(back + Eigen::Vector3d(0.0, -2.0 * k * kDt, 0.0), r, view), &kOrigin, &view).ok());
+    }
+    // With reacquisition the one track follows it; without, a second track does (the lost one
+    // still coasts, confirmed, on its old prediction).
+    const std::vector<TrackedObstacle> confirmed = tracker.ConfirmedTracks();
+    ASSERT_EQ(confirmed.size(), enabled ? 1u : 2u);
+    const TrackedObstacle& follower = confirmed.back();
+    EXPECT_EQ(follower.id == id, enabled);
+    EXPECT_NEAR(follower.v_W.y(), -2.0, 0.05);
+  }
+}
+
+TEST(TrackerView, AFarClusterIsNotTakenByALostTrack) {
+  const SensorView view = Camera();
+  Tracker tracker;
+  double t = 0.0;
+  for (int k = 0; k < 10; ++k, t += kDt) ASSERT_TRUE(tracker.Update(t, SeenSphere({6.0, -1.0, 0.0}, 0.3, view), &kOrigin, &view).ok());
+  ASSERT_EQ(tracker.ConfirmedTracks().size(), 1u);
+  const std::uint32_t id = tracker.ConfirmedTracks()[0].id;
+  // Unseen for 0.2 s: the gate is 1.5 m + 3 m/s * 0.2 s = 2.1 m; a cluster 4 m away is another object.
+  for (int k = 0; k < 5; ++k, t += kDt) ASSERT_TRUE(tracker.Update(t, {}, &kOrigin, &view).ok());
+  ASSERT_TRUE(tracker.Update(t, SeenSphere({6.0, 3.0, 0.0}, 0.3, view), &kOrigin, &view).ok());
+  EXPECT_EQ(tracker.stats().reacquired, 0u);
+  ASSERT_EQ(tracker.tracks().size(), 2u);
+  EXPECT_NE(tracker.tracks()[1].id, id);
+}
+
+TEST(TrackerView, BadViewIsRefusedAndLeavesTheStateUnchanged) {
+  SensorView view = Camera();
+  Tracker tracker;
+  ASSERT_TRUE(tracker.Update(0.0, SeenSphere({5.0, 0.0, 0.0}, 0.3, view), &kOrigin, &view).ok());
+  const std::size_t tracks = tracker.tracks().size();
+  SensorView bad = view;
+  bad.T_WS.p.x() = std::nan("");
+  Status s = tracker.Update(kDt, SeenSphere({5.0, 0.0, 0.0}, 0.3, view), &kOrigin, &bad);
+  EXPECT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("view's pose"), std::string::npos) << s.message();
+  bad = view;
+  bad.fov.hfov_rad = std::numeric_limits<double>::infinity();
+  s = tracker.Update(kDt, SeenSphere({5.0, 0.0, 0.0}, 0.3, view), &kOrigin, &bad);
+  EXPECT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("field of view"), std::string::npos) << s.message();
+  EXPECT_EQ(tracker.tracks().size(), tracks);
+  EXPECT_EQ(tracker.tracks()[0].detections, 1);
+}
+
+}  // namespace
+}  // namespace dynfly::track
