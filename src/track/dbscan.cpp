@@ -68,8 +68,8 @@ int Dbscan::Run(const std::vector<Eigen::Vector3f>& points, double eps_m, int mi
   // (x, y) is a run of consecutive cells, and so are the five columns (x+dx, y-2..y+2) of one
   // dx, whose points are consecutive too: the block is visited as 5 runs of cells, found once
   // per column by two forward cursors per dx (columns come in key order, so the cursors only
-  // advance) and shared by the column's cells. The few cells of those runs beyond z +- 2 fail
-  // the distance test (they are more than 2 sides = 1.15 eps away).
+  // advance) and shared by the column's cells; the cells of those runs beyond z +- 2 are
+  // skipped by every loop over them (they are more than 2 sides = 1.15 eps away).
   columns_.clear();
   column_key_.clear();
   column_of_cell_.resize(m);
@@ -103,9 +103,8 @@ int Dbscan::Run(const std::vector<Eigen::Vector3f>& points, double eps_m, int mi
     run_begin_[k + 1] = static_cast<int>(runs_.size());
   }
   const auto within = [&](int i, int j) { return (sorted_[i] - sorted_[j]).squaredNorm() <= eps2; };
-  // Points of a run of cells.
-  const auto first_point = [&](const CellRun& r) { return cells_[r.first].begin; };
-  const auto end_point = [&](const CellRun& r) { return cells_[r.last - 1].end; };
+  // Cells of a run beyond z +- 2 are more than 2 sides (1.15 eps) away: skipped before any test.
+  const auto near_z = [&](int c, int d) { return std::abs(cells_[d].cell.z - cells_[c].cell.z) <= 2; };
 
   // Core points (indices into the sorted order): a full cell is all core; otherwise count
   // neighbours up to min_points, the own cell's points counted without a test.
@@ -118,14 +117,9 @@ int Dbscan::Run(const std::vector<Eigen::Vector3f>& points, double eps_m, int mi
     for (int i = cc.begin; i < cc.end; ++i) {
       int count = own;
       for (int q = run_begin_[col]; q < run_begin_[col + 1] && count < min_points; ++q) {
-        const int pb = first_point(runs_[q]);
-        const int pe = end_point(runs_[q]);
-        for (int j = pb; j < pe && count < min_points; ++j) {
-          if (j == cc.begin) {
-            j = cc.end - 1;  // the own cell, already counted
-            continue;
-          }
-          count += within(i, j);
+        for (int d = runs_[q].first; d < runs_[q].last && count < min_points; ++d) {
+          if (d == c || !near_z(c, d)) continue;  // the own cell is counted already
+          for (int j = cells_[d].begin; j < cells_[d].end && count < min_points; ++j) count += within(i, j);
         }
       }
       if (count >= min_points) {
@@ -140,11 +134,10 @@ int Dbscan::Run(const std::vector<Eigen::Vector3f>& points, double eps_m, int mi
   for (int c = 0; c < m; ++c) {
     if (!cell_has_core_[c]) continue;
     const int col = column_of_cell_[c];
-    const int z = cells_[c].cell.z;
     const int rc = Root(c);  // stays the root: joined roots are hung below it
     for (int q = run_begin_[col]; q < run_begin_[col + 1]; ++q) {
       for (int d = std::max(runs_[q].first, c + 1); d < runs_[q].last; ++d) {
-        if (!cell_has_core_[d] || std::abs(cells_[d].cell.z - z) > 2) continue;
+        if (!cell_has_core_[d] || !near_z(c, d)) continue;
         const int rd = Root(d);
         if (rd == rc) continue;
         bool joined = false;
@@ -169,10 +162,12 @@ int Dbscan::Run(const std::vector<Eigen::Vector3f>& points, double eps_m, int mi
       int best = -1;  // original index of the chosen core point
       const int col = column_of_cell_[c];
       for (int q = run_begin_[col]; q < run_begin_[col + 1]; ++q) {
-        const int pe = end_point(runs_[q]);
-        for (int j = first_point(runs_[q]); j < pe; ++j) {
-          const int orig = keyed_[j].second;
-          if (core_[j] && (best < 0 || orig < best) && within(i, j)) best = orig;
+        for (int d = runs_[q].first; d < runs_[q].last; ++d) {
+          if (!near_z(c, d)) continue;
+          for (int j = cells_[d].begin; j < cells_[d].end; ++j) {
+            const int orig = keyed_[j].second;
+            if (core_[j] && (best < 0 || orig < best) && within(i, j)) best = orig;
+          }
         }
       }
       if (best >= 0) provisional_[keyed_[i].second] = provisional_[best];

@@ -39,7 +39,7 @@ Tracker::Tracker(const TrackerOptions& options) : options_(options) { options_.V
 
 void Tracker::Fit(const std::deque<std::pair<double, Eigen::Vector3d>>& history, const TrackerOptions& options,
                   PolynomialTrajectory& prediction, MotionClass& motion, const std::deque<int>* support,
-                  const std::deque<Eigen::Vector3d>* axis_weights) {
+                  const std::deque<Eigen::Matrix3d>* axis_weights) {
   const int n = static_cast<int>(history.size());
   prediction = PolynomialTrajectory{};
   motion = MotionClass::kUnknown;
@@ -59,46 +59,52 @@ void Tracker::Fit(const std::deque<std::pair<double, Eigen::Vector3d>>& history,
   const bool weigh_support = support != nullptr && static_cast<int>(support->size()) == n;
   const bool weigh_axes = axis_weights != nullptr && static_cast<int>(axis_weights->size()) == n;
   const int max_support = weigh_support ? std::max(1, *std::max_element(support->begin(), support->end())) : 1;
-  Eigen::Matrix2d N[3];
-  Eigen::Vector2d r[3];
-  Eigen::Matrix3d Nz = Eigen::Matrix3d::Zero();  // the quadratic fit of z
+  // Unknowns theta = (a, b): position at t_ref and velocity, 6 in all; a sample's weight is a
+  // 3 x 3 information matrix W_k in W (the identity times its scalar weight unless the view
+  // cut it: then less along the directions it could not measure). Normal equations:
+  // sum w_k [W_k, tau W_k; tau W_k, tau^2 W_k] theta = sum w_k [W_k y_k; tau W_k y_k].
+  Eigen::Matrix<double, 6, 6> M = Eigen::Matrix<double, 6, 6>::Zero();
+  Eigen::Matrix<double, 6, 1> rhs = Eigen::Matrix<double, 6, 1>::Zero();
+  Eigen::Matrix<double, 6, 1> rhs_fall = Eigen::Matrix<double, 6, 1>::Zero();  // z + g/2 tau^2, for the free-fall fit
+  Eigen::Matrix3d Nz = Eigen::Matrix3d::Zero();  // the quadratic fit of z alone (the free-fall test)
   Eigen::Vector3d rz = Eigen::Vector3d::Zero();
-  Eigen::Vector2d r_fall = Eigen::Vector2d::Zero();  // z + g/2 tau^2, for the free-fall fit
-  for (int a = 0; a < 3; ++a) {
-    N[a].setZero();
-    r[a].setZero();
-  }
   const double half_g = 0.5 * kGravityMps2;
   for (int k = 0; k < n; ++k) {
     const double tau = history[k].first - t_ref;
     double w = options.fit_time_constant_s > 0.0 ? std::exp(tau / options.fit_time_constant_s) : 1.0;
     if (weigh_support) w *= std::sqrt(static_cast<double>((*support)[k]) / max_support);
-    const Eigen::Vector2d phi(1.0, tau);
-    const Eigen::Matrix2d pp = phi * phi.transpose();
+    const Eigen::Matrix3d Wk = weigh_axes ? Eigen::Matrix3d(w * (*axis_weights)[k]) : Eigen::Matrix3d(w * Eigen::Matrix3d::Identity());
     const Eigen::Vector3d& y = history[k].second;
-    for (int a = 0; a < 3; ++a) {
-      const double wa = weigh_axes ? w * (*axis_weights)[k][a] : w;
-      N[a] += wa * pp;
-      r[a] += wa * y[a] * phi;
-      if (a == 2) {
-        const Eigen::Vector3d q(1.0, tau, tau * tau);
-        Nz += wa * q * q.transpose();
-        rz += wa * y[2] * q;
-        r_fall += wa * (y[2] + half_g * tau * tau) * phi;
-      }
-    }
+    M.topLeftCorner<3, 3>() += Wk;
+    M.topRightCorner<3, 3>() += tau * Wk;
+    M.bottomRightCorner<3, 3>() += tau * tau * Wk;
+    const Eigen::Vector3d Wy = Wk * y;
+    rhs.head<3>() += Wy;
+    rhs.tail<3>() += tau * Wy;
+    const Eigen::Vector3d Wy_fall = Wk * (y + Eigen::Vector3d(0.0, 0.0, half_g * tau * tau));
+    rhs_fall.head<3>() += Wy_fall;
+    rhs_fall.tail<3>() += tau * Wy_fall;
+    const Eigen::Vector3d q(1.0, tau, tau * tau);
+    Nz += Wk(2, 2) * q * q.transpose();
+    rz += Wk(2, 2) * y[2] * q;
   }
-  Eigen::Matrix<double, 2, 3> C;  // rows a (position at t_ref) and b (velocity)
-  for (int a = 0; a < 3; ++a) C.col(a) = N[a].ldlt().solve(r[a]);
+  M.bottomLeftCorner<3, 3>() = M.topRightCorner<3, 3>().transpose();
+  const auto ldlt = M.ldlt();
+  const Eigen::Matrix<double, 6, 1> theta = ldlt.solve(rhs);
+  // The quadratic test needs 4 samples over min_free_fall_span_s (1 us of slack, so that
+  // 3 frame intervals of 1/15 s count as 0.2 s); where it cannot run, the vertical speed decides.
   bool free_fall = false;
-  if (n >= 4 && span >= options.min_free_fall_span_s) {
+  if (n >= 4 && span >= options.min_free_fall_span_s - 1e-6) {
     const Eigen::Vector3d cz = Nz.ldlt().solve(rz);
     free_fall = std::abs(2.0 * cz[2] + kGravityMps2) < options.free_fall_tolerance_mps2;
-  } else if (span < options.min_free_fall_span_s && n >= options.free_fall_prior_samples && options.free_fall_prior_vz_mps > 0.0) {
-    free_fall = std::abs(C(1, 2)) >= options.free_fall_prior_vz_mps;
+  } else if (n >= options.free_fall_prior_samples && options.free_fall_prior_vz_mps > 0.0) {
+    free_fall = std::abs(theta[5]) >= options.free_fall_prior_vz_mps;
   }
-  // In free fall z = a + b tau - g/2 tau^2: a and b fit z + g/2 tau^2.
-  if (free_fall) C.col(2) = N[2].ldlt().solve(r_fall);
+  // In free fall z = a + b tau - g/2 tau^2: (a, b) fit y + (0, 0, g/2 tau^2).
+  const Eigen::Matrix<double, 6, 1> sol = free_fall ? Eigen::Matrix<double, 6, 1>(ldlt.solve(rhs_fall)) : theta;
+  Eigen::Matrix<double, 2, 3> C;  // rows a and b
+  C.row(0) = sol.head<3>().transpose();
+  C.row(1) = sol.tail<3>().transpose();
   prediction.coeffs[0] = C.row(0).transpose();
   prediction.coeffs[1] = C.row(1).transpose();
   prediction.coeffs[2] = free_fall ? Eigen::Vector3d(0.0, 0.0, -half_g) : Eigen::Vector3d::Zero();
@@ -236,9 +242,19 @@ Status Tracker::Update(double t_s, const std::vector<Eigen::Vector3f>& dynamic_p
   if (sensor_origin_W != nullptr && !sensor_origin_W->allFinite()) return Status::Invalid("tracker: sensor origin is not finite");
   if (view != nullptr) {
     if (!view->T_WS.AllFinite()) return Status::Invalid("tracker: the sensor view's pose is not finite");
+    if (std::abs(view->T_WS.q.norm() - 1.0) > 1e-6) return Status::Invalid("tracker: the sensor view's rotation is not a unit quaternion");
     const FieldOfView& f = view->fov;
     if (!std::isfinite(f.hfov_rad) || !std::isfinite(f.vfov_rad) || !std::isfinite(f.el_min_rad) || !std::isfinite(f.el_max_rad)) {
       return Status::Invalid("tracker: the sensor view's field of view is not finite");
+    }
+    constexpr double kPi = 3.14159265358979323846;
+    if (f.kind == FieldOfView::Kind::kPinhole && !(f.hfov_rad > 0.0 && f.hfov_rad < kPi && f.vfov_rad > 0.0 && f.vfov_rad < kPi)) {
+      return Status::Invalid("tracker: a pinhole field of view needs angles in (0, pi), got " + FormatFieldValue(f.hfov_rad) + " x " +
+                             FormatFieldValue(f.vfov_rad) + " rad");
+    }
+    if (f.kind == FieldOfView::Kind::kSpherical && !(f.el_min_rad >= -0.5 * kPi && f.el_min_rad < f.el_max_rad && f.el_max_rad <= 0.5 * kPi)) {
+      return Status::Invalid("tracker: a spherical field of view needs -pi/2 <= el_min < el_max <= pi/2, got " + FormatFieldValue(f.el_min_rad) +
+                             " .. " + FormatFieldValue(f.el_max_rad) + " rad");
     }
   }
   // The clustering grid packs 2^21 cells per axis: refuse a frame wider than that up front.
@@ -304,10 +320,10 @@ Status Tracker::Update(double t_s, const std::vector<Eigen::Vector3f>& dynamic_p
       for (std::size_t r = 0; r < rows.size(); ++r) {
         const std::size_t i = static_cast<std::size_t>(rows[r]);
         const Eigen::Vector3d& last = histories_[i].back().second;
-        const double reach = options_.reacquire_gate_m + options_.reacquire_speed_mps * (t_s - tracks_[i].last_seen_s);
+        const double gate = options_.reacquire_gate_m + options_.reacquire_speed_mps * (t_s - tracks_[i].last_seen_s);
         for (std::size_t c = 0; c < cols.size(); ++c) {
           c2(static_cast<Eigen::Index>(r), static_cast<Eigen::Index>(c)) =
-              (detections_[static_cast<std::size_t>(cols[c])].box.center_W - last).norm() / reach;
+              (detections_[static_cast<std::size_t>(cols[c])].box.center_W - last).norm() / gate;
         }
       }
       const Assignment& b = hungarian_.Solve(c2, 1.0);
@@ -339,11 +355,14 @@ Status Tracker::Update(double t_s, const std::vector<Eigen::Vector3f>& dynamic_p
     // half size inside the visible edge opposite that border (in the image's axes).
     Eigen::Vector3d center = d.box.center_W;
     const double tw = options_.truncated_weight;
-    Eigen::Vector3d weight = d.truncated ? Eigen::Vector3d::Constant(tw) : Eigen::Vector3d::Ones();
+    Eigen::Matrix3d weight = (d.truncated ? tw : 1.0) * Eigen::Matrix3d::Identity();
     if (d.truncated && view != nullptr && view->fov.kind == FieldOfView::Kind::kPinhole && full_views_[i] >= options_.min_full_views &&
         (d.borders & ViewBorderTest::kBehind) == 0) {
       const Eigen::Matrix3d R_WS = view->T_WS.R();
-      const Eigen::Vector3d H_S = R_WS.transpose().cwiseAbs() * tr.box.half_size;  // the track's box seen along S's axes
+      // The track's half size along S's axes: the support of the ellipsoid inscribed in its box
+      // (exact for a round object at any yaw; the box's own support would grow to 1.41 r for
+      // a sphere seen at 45 degrees to W's axes).
+      const Eigen::Vector3d H_S = (R_WS.transpose().cwiseAbs2() * tr.box.half_size.cwiseAbs2()).cwiseSqrt();
       Eigen::Vector3d c_S = R_WS.transpose() * (center - view->T_WS.p);
       Eigen::Vector3d weight_S = Eigen::Vector3d::Constant(tw);  // the depth stays as biased as it was
       const auto complete = [&](int axis, unsigned plus, unsigned minus) {
@@ -359,8 +378,8 @@ Status Tracker::Update(double t_s, const std::vector<Eigen::Vector3f>& dynamic_p
       complete(1, ViewBorderTest::kPlusY, ViewBorderTest::kMinusY);
       complete(2, ViewBorderTest::kPlusZ, ViewBorderTest::kMinusZ);
       center = R_WS * c_S + view->T_WS.p;
-      // Each axis of W mixes the axes of S by the squared rotation entries (rows of unit norm).
-      weight = R_WS.cwiseAbs2() * weight_S;
+      // The information of the sample, per axis of S, turned into W.
+      weight = R_WS * weight_S.asDiagonal() * R_WS.transpose();
     }
     // A restart needs a velocity to deviate from: with one sample the prediction is just the
     // last position, and a fast object would otherwise be restarted every frame.
@@ -405,7 +424,7 @@ Status Tracker::Update(double t_s, const std::vector<Eigen::Vector3f>& dynamic_p
     tracks_.push_back(tr);
     histories_.push_back({{t_s, tr.box.center_W}});
     supports_.push_back({detections_[j].points});
-    axis_weights_.push_back({detections_[j].truncated ? Eigen::Vector3d::Constant(options_.truncated_weight) : Eigen::Vector3d::Ones()});
+    axis_weights_.push_back({(detections_[j].truncated ? options_.truncated_weight : 1.0) * Eigen::Matrix3d::Identity()});
     full_views_.push_back(detections_[j].truncated ? 0 : 1);
     ++stats_.born;
   }

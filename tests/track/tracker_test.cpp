@@ -583,6 +583,32 @@ TEST(TrackerFit, FreeFallNeedsFourSamplesAndTheMinimumSpan) {
   EXPECT_LT((p.Position(1.3) - ball(1.3)).norm(), 1e-9);
 }
 
+TEST(TrackerFit, WeightMatricesDiscountTheDirectionsTheyMark) {
+  // A line sampled 12 times at 30 Hz; the 6 oldest samples are off by 0.3 m along a direction
+  // e (the depth of a cut view). Weight matrices that discount e on those samples recover the
+  // line's velocity; without them the offset tilts it. e along x, then along a diagonal.
+  const Motion line = Ballistic({4.0, -1.0, 1.5}, {0.5, 3.0, 0.0}, Eigen::Vector3d::Zero());
+  for (const Eigen::Vector3d& e : {Eigen::Vector3d(1.0, 0.0, 0.0), Eigen::Vector3d(1.0, 1.0, 0.0).normalized()}) {
+    History h = Sample(line, 12, 0.0, kDt);
+    std::deque<Eigen::Matrix3d> w;
+    for (std::size_t k = 0; k < h.size(); ++k) {
+      const bool cut = k < 6;
+      if (cut) h[k].second += 0.3 * e;
+      w.push_back(cut ? Eigen::Matrix3d(Eigen::Matrix3d::Identity() - (1.0 - 1e-4) * e * e.transpose()) : Eigen::Matrix3d::Identity());
+    }
+    TrackerOptions o;
+    o.fit_time_constant_s = 0.0;
+    PolynomialTrajectory p;
+    MotionClass m;
+    Tracker::Fit(h, o, p, m, nullptr, &w);
+    EXPECT_EQ(m, MotionClass::kConstantVelocity);
+    EXPECT_LT((p.Velocity(0.2) - Eigen::Vector3d(0.5, 3.0, 0.0)).norm(), 0.01);
+    EXPECT_LT((p.Position(1.0) - line(1.0)).norm(), 0.01);
+    Tracker::Fit(h, o, p, m);
+    EXPECT_GT((p.Velocity(0.2) - Eigen::Vector3d(0.5, 3.0, 0.0)).norm(), 0.5);
+  }
+}
+
 TEST(TrackerFit, ShortHistoryOfAFastVerticalMoverIsFreeFall) {
   // Shorter than min_free_fall_span_s (0.2 s), the vertical speed decides: a ball thrown up at
   // 4.5 m/s seen for 0.1 s (4 samples at 30 Hz) is in free fall, and predicted exactly.

@@ -4,7 +4,9 @@
 // camera) is sampled and clipped to the camera's field of view, so the truth is known exactly.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 #include <vector>
 
 #include "dynfly/core/field_of_view.hpp"
@@ -26,14 +28,15 @@ SensorView Camera() {
   return v;
 }
 
-// The half of a sphere of radius r at c that faces the origin, sampled every ~3 cm, keeping the
-// points inside the camera's field of view only.
+// The half of a sphere of radius r at c (in W) that faces the camera, sampled every ~3 cm,
+// keeping the points inside the camera's field of view only.
 Points SeenSphere(const Eigen::Vector3d& c, double r, const SensorView& view) {
-  const Eigen::Vector3d d = c.normalized();
+  const Eigen::Vector3d d = (c - view.T_WS.p).normalized();
   const Eigen::Vector3d e1 = d.unitOrthogonal();
   const Eigen::Vector3d e2 = d.cross(e1);
   const double th = std::tan(0.5 * view.fov.hfov_rad);
   const double tv = std::tan(0.5 * view.fov.vfov_rad);
+  const Eigen::Matrix3d R_SW = view.T_WS.R().transpose();
   Points out;
   const int rings = 16;
   for (int k = 0; k <= rings; ++k) {
@@ -42,7 +45,8 @@ Points SeenSphere(const Eigen::Vector3d& c, double r, const SensorView& view) {
     for (int j = 0; j < n; ++j) {
       const double phi = 2.0 * M_PI * j / n;
       const Eigen::Vector3d q = c + r * (-std::cos(theta) * d + std::sin(theta) * (std::cos(phi) * e1 + std::sin(phi) * e2));
-      if (q.x() > 0.0 && std::abs(q.y()) <= th * q.x() && std::abs(q.z()) <= tv * q.x()) out.push_back(q.cast<float>());
+      const Eigen::Vector3d s = R_SW * (q - view.T_WS.p);
+      if (s.x() > 0.0 && std::abs(s.y()) <= th * s.x() && std::abs(s.z()) <= tv * s.x()) out.push_back(q.cast<float>());
     }
   }
   return out;
@@ -87,10 +91,15 @@ struct CrossingResult {
   Eigen::Vector3d half_size = Eigen::Vector3d::Zero();
 };
 
-CrossingResult Cross(const SensorView* view) {
-  const SensorView camera = Camera();
+// The camera at `camera` (pose and view); the sphere crosses its image from the left to the
+// right edge at 5 m, 1 m right of the optical axis at t = 0; `use_view` passes the view on.
+CrossingResult Cross(const SensorView& camera, bool use_view) {
   const double r = 0.4;
-  const Eigen::Vector3d p0(5.0, 1.0, 0.3), v(0.0, 3.0, 0.0);
+  const Eigen::Matrix3d R_WS = camera.T_WS.R();
+  const Eigen::Vector3d p0 = camera.T_WS * Eigen::Vector3d(5.0, 1.0, 0.3);
+  const Eigen::Vector3d v = R_WS * Eigen::Vector3d(0.0, 3.0, 0.0);
+  const Eigen::Vector3d lateral_W = R_WS.col(1);  // the image's horizontal axis, in W
+  const Eigen::Vector3d& origin = camera.T_WS.p;
   Tracker tracker;
   CrossingResult res;
   for (int k = 0; k < 40; ++k) {
@@ -98,14 +107,15 @@ CrossingResult Cross(const SensorView* view) {
     const Eigen::Vector3d c = p0 + v * t;
     const Points points = SeenSphere(c, r, camera);
     if (points.size() < 20) break;  // nearly gone
-    EXPECT_TRUE(tracker.Update(t, points, &kOrigin, view).ok());
+    EXPECT_TRUE(tracker.Update(t, points, &origin, use_view ? &camera : nullptr).ok());
     if (tracker.ConfirmedTracks().size() != 1) continue;
     const TrackedObstacle tr = tracker.ConfirmedTracks()[0];
-    // Cut by the border: the true sphere reaches beyond azimuth 43.5 - 1 degrees.
-    const bool cut = c.y() + r > std::tan(42.5 * kDeg) * (c.x() - r);
+    // Cut by the border: the true sphere reaches beyond azimuth 43.5 - 1 degrees (in S).
+    const Eigen::Vector3d c_S = camera.T_WS.Inverse() * c;
+    const bool cut = c_S.y() + r > std::tan(42.5 * kDeg) * (c_S.x() - r);
     if (!cut) continue;
     ++res.cut_frames;
-    res.max_lateral_error_while_cut = std::max(res.max_lateral_error_while_cut, std::abs(tr.box.center_W.y() - c.y()));
+    res.max_lateral_error_while_cut = std::max(res.max_lateral_error_while_cut, std::abs((tr.box.center_W - c).dot(lateral_W)));
     res.max_prediction_error_while_cut =
         std::max(res.max_prediction_error_while_cut, (tr.prediction.Position(t + 1.0) - (c + v)).norm());
     res.half_size = tr.box.half_size;
@@ -115,8 +125,8 @@ CrossingResult Cross(const SensorView* view) {
 
 TEST(TrackerView, CutCentersAreCompletedFromTheTracksSize) {
   const SensorView view = Camera();
-  const CrossingResult with_view = Cross(&view);
-  const CrossingResult blind = Cross(nullptr);
+  const CrossingResult with_view = Cross(view, true);
+  const CrossingResult blind = Cross(view, false);
   ASSERT_GE(with_view.cut_frames, 5);
   // Lateral completion from the known size: the center stays on the true path across the view
   // (its depth keeps the depth completion's bias, up to 0.2 m for the last sliver, weighted
@@ -130,6 +140,22 @@ TEST(TrackerView, CutCentersAreCompletedFromTheTracksSize) {
   // is a little less deep than wide).
   EXPECT_GT(with_view.half_size.y(), 0.35);
   EXPECT_LT(blind.half_size.y(), with_view.half_size.y() - 0.05);
+}
+
+TEST(TrackerView, CompletionHoldsForATurnedAndRaisedCamera) {
+  // The camera yawed by 45 degrees (the box's extent along the image axes is then 1.41 r for
+  // a sphere, not r), pitched down by 10 and away from the origin: the same crossing.
+  for (const double yaw_deg : {45.0, -120.0}) {
+    SCOPED_TRACE("yaw " + std::to_string(yaw_deg));
+    SensorView view = Camera();
+    view.T_WS = Pose::FromXyzRpy({2.0, -1.0, 1.5}, 0.0, 10.0 * kDeg, yaw_deg * kDeg);
+    const CrossingResult with_view = Cross(view, true);
+    const CrossingResult blind = Cross(view, false);
+    ASSERT_GE(with_view.cut_frames, 5);
+    EXPECT_LT(with_view.max_lateral_error_while_cut, 0.02);
+    EXPECT_LT(with_view.max_prediction_error_while_cut, 0.1);
+    EXPECT_GT(blind.max_lateral_error_while_cut, 0.15);
+  }
 }
 
 TEST(TrackerView, ATrackLostOutOfViewIsReacquiredNearItsLastMeasurement) {
@@ -206,6 +232,18 @@ TEST(TrackerView, BadViewIsRefusedAndLeavesTheStateUnchanged) {
   s = tracker.Update(kDt, SeenSphere({5.0, 0.0, 0.0}, 0.3, view), &kOrigin, &bad);
   EXPECT_FALSE(s.ok());
   EXPECT_NE(s.message().find("field of view"), std::string::npos) << s.message();
+  bad = view;
+  bad.T_WS.q = Eigen::Quaterniond(0.0, 0.0, 0.0, 0.0);
+  s = tracker.Update(kDt, SeenSphere({5.0, 0.0, 0.0}, 0.3, view), &kOrigin, &bad);
+  EXPECT_NE(s.message().find("unit quaternion"), std::string::npos) << s.message();
+  bad = view;
+  bad.fov.hfov_rad = 0.0;
+  s = tracker.Update(kDt, SeenSphere({5.0, 0.0, 0.0}, 0.3, view), &kOrigin, &bad);
+  EXPECT_NE(s.message().find("(0, pi)"), std::string::npos) << s.message();
+  bad = view;
+  bad.fov = FieldOfView::Spherical(0.5, -0.2);
+  s = tracker.Update(kDt, SeenSphere({5.0, 0.0, 0.0}, 0.3, view), &kOrigin, &bad);
+  EXPECT_NE(s.message().find("el_min < el_max"), std::string::npos) << s.message();
   EXPECT_EQ(tracker.tracks().size(), tracks);
   EXPECT_EQ(tracker.tracks()[0].detections, 1);
 }

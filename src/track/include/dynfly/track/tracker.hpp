@@ -156,11 +156,12 @@ class Tracker {
   // Fits a prediction to (time, center) samples as the tracker does; exposed for tests.
   // `support`, if given, holds each sample's point count: samples are also weighted by
   // sqrt(count / max count), so a partly seen object (entering the view) counts less.
-  // `axis_weights`, if given, holds each sample's weight per axis of W (1: a whole view; less
-  // where the view's border cut the object: see truncated_weight).
+  // `axis_weights`, if given, holds each sample's 3 x 3 weight (information) matrix in W (the
+  // identity for a whole view; less along the directions the view's border kept from being
+  // measured: see truncated_weight).
   static void Fit(const std::deque<std::pair<double, Eigen::Vector3d>>& history, const TrackerOptions& options,
                   PolynomialTrajectory& prediction, MotionClass& motion, const std::deque<int>* support = nullptr,
-                  const std::deque<Eigen::Vector3d>* axis_weights = nullptr);
+                  const std::deque<Eigen::Matrix3d>* axis_weights = nullptr);
 
  private:
   void Cluster(const std::vector<Eigen::Vector3f>& points, const Eigen::Vector3d* sensor_origin_W, const SensorView* view);
@@ -171,7 +172,7 @@ class Tracker {
   std::vector<TrackedObstacle> tracks_;
   std::vector<std::deque<std::pair<double, Eigen::Vector3d>>> histories_;  // parallel to tracks_
   std::vector<std::deque<int>> supports_;                                  // point counts, parallel to histories_
-  std::vector<std::deque<Eigen::Vector3d>> axis_weights_;                  // per-axis fit weights, parallel to histories_
+  std::vector<std::deque<Eigen::Matrix3d>> axis_weights_;                  // fit weight matrices, parallel to histories_
   std::vector<int> full_views_;                                            // uncut detections of each track
   std::vector<Detection> detections_;
   std::uint32_t next_id_ = 1;
