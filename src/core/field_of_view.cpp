@@ -2,6 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
+
+#include "dynfly/core/options.hpp"
 
 namespace dynfly {
 
@@ -21,8 +24,24 @@ FieldOfView FieldOfView::Spherical(double el_min_rad, double el_max_rad) {
   return f;
 }
 
+Status FieldOfView::Validate() const {
+  if (!std::isfinite(hfov_rad) || !std::isfinite(vfov_rad) || !std::isfinite(el_min_rad) || !std::isfinite(el_max_rad)) {
+    return Status::Invalid("field of view is not finite");
+  }
+  constexpr double kPi = std::numbers::pi;
+  if (kind == Kind::kPinhole && !(hfov_rad > 0.0 && hfov_rad < kPi && vfov_rad > 0.0 && vfov_rad < kPi)) {
+    return Status::Invalid("pinhole field of view needs angles in (0, pi), got " + FormatFieldValue(hfov_rad) + " x " +
+                           FormatFieldValue(vfov_rad) + " rad");
+  }
+  if (kind == Kind::kSpherical && !(el_min_rad >= -0.5 * kPi && el_min_rad < el_max_rad && el_max_rad <= 0.5 * kPi)) {
+    return Status::Invalid("spherical field of view needs -pi/2 <= el_min < el_max <= pi/2, got " + FormatFieldValue(el_min_rad) +
+                           " .. " + FormatFieldValue(el_max_rad) + " rad");
+  }
+  return Status::Ok();
+}
+
 ViewBorderTest::ViewBorderTest(const FieldOfView& fov, double margin_rad) : kind_(fov.kind) {
-  constexpr double kHalfPi = 1.5707963267948966;
+  constexpr double kHalfPi = 0.5 * std::numbers::pi;
   if (kind_ == FieldOfView::Kind::kPinhole) {
     // A field narrower than twice the margin has no inside: every direction is near the border.
     tan_h_ = std::tan(std::clamp(0.5 * fov.hfov_rad - margin_rad, 0.0, kHalfPi - 1e-9));

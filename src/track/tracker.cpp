@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numbers>
 
 #include <Eigen/Dense>
 
@@ -51,11 +52,10 @@ void Tracker::Fit(const std::deque<std::pair<double, Eigen::Vector3d>>& history,
     prediction.coeffs[0] = history.back().second;
     return;
   }
-  // Weighted least squares per axis in tau = t - t_ref (well conditioned around the newest
-  // sample; normal equations of 2 or 3 unknowns); weights exp(tau / fit_time_constant_s)
-  // favour recent samples, so a biased start of the window (an object entering the view)
-  // fades instead of lasting the whole window; times sqrt(points / max points), and the
-  // sample's per-axis weight.
+  // Weighted least squares in tau = t - t_ref (well conditioned around the newest sample);
+  // weights exp(tau / fit_time_constant_s) favour recent samples, so a biased start of the
+  // window (an object entering the view) fades instead of lasting the whole window; times
+  // sqrt(points / max points), and the sample's weight matrix.
   const bool weigh_support = support != nullptr && static_cast<int>(support->size()) == n;
   const bool weigh_axes = axis_weights != nullptr && static_cast<int>(axis_weights->size()) == n;
   const int max_support = weigh_support ? std::max(1, *std::max_element(support->begin(), support->end())) : 1;
@@ -102,11 +102,8 @@ void Tracker::Fit(const std::deque<std::pair<double, Eigen::Vector3d>>& history,
   }
   // In free fall z = a + b tau - g/2 tau^2: (a, b) fit y + (0, 0, g/2 tau^2).
   const Eigen::Matrix<double, 6, 1> sol = free_fall ? Eigen::Matrix<double, 6, 1>(ldlt.solve(rhs_fall)) : theta;
-  Eigen::Matrix<double, 2, 3> C;  // rows a and b
-  C.row(0) = sol.head<3>().transpose();
-  C.row(1) = sol.tail<3>().transpose();
-  prediction.coeffs[0] = C.row(0).transpose();
-  prediction.coeffs[1] = C.row(1).transpose();
+  prediction.coeffs[0] = sol.head<3>();
+  prediction.coeffs[1] = sol.tail<3>();
   prediction.coeffs[2] = free_fall ? Eigen::Vector3d(0.0, 0.0, -half_g) : Eigen::Vector3d::Zero();
   motion = free_fall ? MotionClass::kFreeFall : MotionClass::kConstantVelocity;
 }
@@ -199,7 +196,7 @@ void Tracker::Cluster(const std::vector<Eigen::Vector3f>& points, const Eigen::V
   const double big = std::numeric_limits<double>::infinity();
   std::vector<Eigen::Vector3d> lo_S(clusters, Eigen::Vector3d::Constant(big)), hi_S(clusters, Eigen::Vector3d::Constant(-big));
   const bool with_view = view != nullptr && view->fov.kind != FieldOfView::Kind::kUnbounded;
-  const ViewBorderTest border(with_view ? view->fov : FieldOfView{}, options_.truncation_margin_deg * (3.14159265358979323846 / 180.0));
+  const ViewBorderTest border(with_view ? view->fov : FieldOfView{}, options_.truncation_margin_deg * (std::numbers::pi / 180.0));
   const Eigen::Matrix3d R_SW = with_view ? Eigen::Matrix3d(view->T_WS.R().transpose()) : Eigen::Matrix3d::Identity();
   const Eigen::Vector3d o_S = with_view ? view->T_WS.p : Eigen::Vector3d::Zero();
   for (std::size_t i = 0; i < points.size(); ++i) {
@@ -215,13 +212,17 @@ void Tracker::Cluster(const std::vector<Eigen::Vector3f>& points, const Eigen::V
   }
   for (int c = 0; c < clusters; ++c) {
     if (count[c] < options_.min_cluster_points) continue;
-    Detection d{Cuboid{center[c], half[c]}, count[c], borders[c] != 0, borders[c]};
+    Detection d{Cuboid{center[c], half[c]}, count[c], borders[c]};
     if (with_view) {
       d.lo_S = lo_S[c];
       d.hi_S = hi_S[c];
     }
     detections_.push_back(d);
   }
+}
+
+Eigen::Matrix3d Tracker::BaseWeight(const Detection& d) const {
+  return (d.truncated() ? options_.truncated_weight : 1.0) * Eigen::Matrix3d::Identity();
 }
 
 Status Tracker::Update(double t_s, const std::vector<Eigen::Vector3f>& dynamic_points_W, const Eigen::Vector3d* sensor_origin_W,
@@ -243,19 +244,8 @@ Status Tracker::Update(double t_s, const std::vector<Eigen::Vector3f>& dynamic_p
   if (view != nullptr) {
     if (!view->T_WS.AllFinite()) return Status::Invalid("tracker: the sensor view's pose is not finite");
     if (std::abs(view->T_WS.q.norm() - 1.0) > 1e-6) return Status::Invalid("tracker: the sensor view's rotation is not a unit quaternion");
-    const FieldOfView& f = view->fov;
-    if (!std::isfinite(f.hfov_rad) || !std::isfinite(f.vfov_rad) || !std::isfinite(f.el_min_rad) || !std::isfinite(f.el_max_rad)) {
-      return Status::Invalid("tracker: the sensor view's field of view is not finite");
-    }
-    constexpr double kPi = 3.14159265358979323846;
-    if (f.kind == FieldOfView::Kind::kPinhole && !(f.hfov_rad > 0.0 && f.hfov_rad < kPi && f.vfov_rad > 0.0 && f.vfov_rad < kPi)) {
-      return Status::Invalid("tracker: a pinhole field of view needs angles in (0, pi), got " + FormatFieldValue(f.hfov_rad) + " x " +
-                             FormatFieldValue(f.vfov_rad) + " rad");
-    }
-    if (f.kind == FieldOfView::Kind::kSpherical && !(f.el_min_rad >= -0.5 * kPi && f.el_min_rad < f.el_max_rad && f.el_max_rad <= 0.5 * kPi)) {
-      return Status::Invalid("tracker: a spherical field of view needs -pi/2 <= el_min < el_max <= pi/2, got " + FormatFieldValue(f.el_min_rad) +
-                             " .. " + FormatFieldValue(f.el_max_rad) + " rad");
-    }
+    const Status fov = view->fov.Validate();
+    if (!fov.ok()) return Status::Invalid("tracker: the sensor view's " + fov.message());
   }
   // The clustering grid packs 2^21 cells per axis: refuse a frame wider than that up front.
   if (!dynamic_points_W.empty()) {
@@ -354,9 +344,8 @@ Status Tracker::Update(double t_s, const std::vector<Eigen::Vector3f>& dynamic_p
     // hidden side of the object is beyond the cut border, so its center is placed the track's
     // half size inside the visible edge opposite that border (in the image's axes).
     Eigen::Vector3d center = d.box.center_W;
-    const double tw = options_.truncated_weight;
-    Eigen::Matrix3d weight = (d.truncated ? tw : 1.0) * Eigen::Matrix3d::Identity();
-    if (d.truncated && view != nullptr && view->fov.kind == FieldOfView::Kind::kPinhole && full_views_[i] >= options_.min_full_views &&
+    Eigen::Matrix3d weight = BaseWeight(d);
+    if (d.truncated() && view != nullptr && view->fov.kind == FieldOfView::Kind::kPinhole && full_views_[i] >= options_.min_full_views &&
         (d.borders & ViewBorderTest::kBehind) == 0) {
       const Eigen::Matrix3d R_WS = view->T_WS.R();
       // The track's half size along S's axes: the support of the ellipsoid inscribed in its box
@@ -364,7 +353,7 @@ Status Tracker::Update(double t_s, const std::vector<Eigen::Vector3f>& dynamic_p
       // a sphere seen at 45 degrees to W's axes).
       const Eigen::Vector3d H_S = (R_WS.transpose().cwiseAbs2() * tr.box.half_size.cwiseAbs2()).cwiseSqrt();
       Eigen::Vector3d c_S = R_WS.transpose() * (center - view->T_WS.p);
-      Eigen::Vector3d weight_S = Eigen::Vector3d::Constant(tw);  // the depth stays as biased as it was
+      Eigen::Vector3d weight_S = Eigen::Vector3d::Constant(options_.truncated_weight);  // the depth stays as biased as it was
       const auto complete = [&](int axis, unsigned plus, unsigned minus) {
         const bool p = (d.borders & plus) != 0;
         const bool m = (d.borders & minus) != 0;
@@ -404,7 +393,7 @@ Status Tracker::Update(double t_s, const std::vector<Eigen::Vector3f>& dynamic_p
     }
     Fit(hist, options_, tr.prediction, tr.motion, &sup, &quality);
     tr.box.center_W = center;
-    if (!d.truncated) {
+    if (!d.truncated()) {
       tr.box.half_size = (1.0 - options_.size_smoothing) * tr.box.half_size + options_.size_smoothing * d.box.half_size;
       ++full_views_[i];
     }
@@ -424,8 +413,8 @@ Status Tracker::Update(double t_s, const std::vector<Eigen::Vector3f>& dynamic_p
     tracks_.push_back(tr);
     histories_.push_back({{t_s, tr.box.center_W}});
     supports_.push_back({detections_[j].points});
-    axis_weights_.push_back({(detections_[j].truncated ? options_.truncated_weight : 1.0) * Eigen::Matrix3d::Identity()});
-    full_views_.push_back(detections_[j].truncated ? 0 : 1);
+    axis_weights_.push_back({BaseWeight(detections_[j])});
+    full_views_.push_back(detections_[j].truncated() ? 0 : 1);
     ++stats_.born;
   }
   return Status::Ok();

@@ -178,6 +178,17 @@ TEST(FieldOfView, SphericalHasElevationBordersOnly) {
   EXPECT_EQ(full.Borders(Eigen::Vector3d(0.0, 0.0, -1.0)), 0u);
 }
 
+TEST(FieldOfView, ValidateNamesWhatIsWrong) {
+  EXPECT_TRUE(FieldOfView{}.Validate().ok());
+  EXPECT_TRUE(FieldOfView::Pinhole(1.5, 1.0).Validate().ok());
+  EXPECT_TRUE(FieldOfView::Spherical(-M_PI / 2, M_PI / 2).Validate().ok());
+  EXPECT_NE(FieldOfView::Pinhole(std::nan(""), 1.0).Validate().message().find("not finite"), std::string::npos);
+  EXPECT_NE(FieldOfView::Pinhole(0.0, 1.0).Validate().message().find("(0, pi)"), std::string::npos);
+  EXPECT_NE(FieldOfView::Pinhole(1.0, M_PI).Validate().message().find("(0, pi)"), std::string::npos);
+  EXPECT_NE(FieldOfView::Spherical(0.3, 0.3).Validate().message().find("el_min < el_max"), std::string::npos);
+  EXPECT_NE(FieldOfView::Spherical(-2.0, 0.3).Validate().message().find("el_min < el_max"), std::string::npos);
+}
+
 TEST(FieldOfView, UnboundedHasNoBorder) {
   const ViewBorderTest t(FieldOfView{}, 0.1);
   EXPECT_EQ(t.Borders(Direction(170.0, -80.0)), 0u);

@@ -61,13 +61,13 @@ TEST(TrackerView, ClustersAtTheBorderOfTheViewAreTruncated) {
   Tracker inside;
   ASSERT_TRUE(inside.Update(0.0, SeenSphere({5.0, 0.0, 0.0}, r, view), &kOrigin, &view).ok());
   ASSERT_EQ(inside.detections().size(), 1u);
-  EXPECT_FALSE(inside.detections()[0].truncated);
+  EXPECT_FALSE(inside.detections()[0].truncated());
   EXPECT_EQ(inside.detections()[0].borders, 0u);
   // Half out on the +y side (azimuth 43.5 degrees at 5 m is y = 4.75 m): cut at +y only.
   Tracker edge;
   ASSERT_TRUE(edge.Update(0.0, SeenSphere({5.0, 4.75, 0.0}, r, view), &kOrigin, &view).ok());
   ASSERT_EQ(edge.detections().size(), 1u);
-  EXPECT_TRUE(edge.detections()[0].truncated);
+  EXPECT_TRUE(edge.detections()[0].truncated());
   EXPECT_EQ(edge.detections()[0].borders, unsigned{ViewBorderTest::kPlusY});
   // At the bottom of the view.
   Tracker low;
@@ -78,7 +78,7 @@ TEST(TrackerView, ClustersAtTheBorderOfTheViewAreTruncated) {
   Tracker blind;
   ASSERT_TRUE(blind.Update(0.0, SeenSphere({5.0, 4.75, 0.0}, r, view), &kOrigin).ok());
   ASSERT_EQ(blind.detections().size(), 1u);
-  EXPECT_FALSE(blind.detections()[0].truncated);
+  EXPECT_FALSE(blind.detections()[0].truncated());
 }
 
 // A sphere crossing the view at constant velocity towards +y and out of it at the side: while

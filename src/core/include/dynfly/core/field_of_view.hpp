@@ -4,6 +4,8 @@
 
 #include <Eigen/Core>
 
+#include "dynfly/core/status.hpp"
+
 namespace dynfly {
 
 struct FieldOfView {
@@ -20,6 +22,9 @@ struct FieldOfView {
 
   static FieldOfView Pinhole(double hfov_rad, double vfov_rad);
   static FieldOfView Spherical(double el_min_rad, double el_max_rad);
+  // Finite angles; a pinhole's in (0, pi); a spherical range -pi/2 <= el_min < el_max <= pi/2.
+  // The message names what is wrong ("field of view ...", "pinhole field of view ...").
+  Status Validate() const;
 };
 
 // "Within margin_rad of the border of the view, or outside it" for many directions, with the

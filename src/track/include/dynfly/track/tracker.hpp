@@ -107,9 +107,10 @@ struct TrackerOptions {
 struct Detection {
   Cuboid box;
   int points = 0;
-  bool truncated = false;  // cut by the border of the sensor's view: its center and size are biased
-  unsigned borders = 0;    // which borders (ViewBorderTest::Border bits)
+  unsigned borders = 0;    // the borders of the sensor's view it is cut by (ViewBorderTest::Border bits)
   Eigen::Vector3d lo_S = Eigen::Vector3d::Zero(), hi_S = Eigen::Vector3d::Zero();  // extent of its points in the sensor frame (with a view)
+  // Cut by the border of the view: its center and size are biased towards the visible part.
+  bool truncated() const { return borders != 0; }
 };
 
 // Where the sensor looked in a frame (optional input of Update).
@@ -167,6 +168,8 @@ class Tracker {
   void Cluster(const std::vector<Eigen::Vector3f>& points, const Eigen::Vector3d* sensor_origin_W, const SensorView* view);
   template <class Pred>
   void RemoveTracks(Pred&& remove);
+  // A detection's fit weight before completion: the identity, times truncated_weight if cut.
+  Eigen::Matrix3d BaseWeight(const Detection& d) const;
 
   TrackerOptions options_;
   std::vector<TrackedObstacle> tracks_;
