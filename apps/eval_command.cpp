@@ -115,10 +115,14 @@ void RunEvalDetect(const EvalDetectArgs& args) {
   std::printf("    %-12s %7.3f %9.3f %8.3f\n", "point-out", r.point_out.iou, r.point_out.precision, r.point_out.recall);
   std::printf("    %-12s %7.3f %9.3f %8.3f\n", "frame-out", r.frame_out.iou, r.frame_out.precision, r.frame_out.recall);
   std::printf("  false positives   %.4f %% of static points\n", 100.0 * r.false_positive_rate);
-  std::printf("  detection delay   mean %.3f s (%.2f frames), max %.3f s from the first returned point\n",
-              r.detection_delay_s, r.detection_delay_frames, r.detection_delay_max_s);
-  std::printf("                    mean %.3f s (%.2f frames) from the first frame with %d returns\n",
-              r.detection_delay_visible_s, r.detection_delay_visible_frames, args.options.visible_points);
+  if (r.objects_detected == 0) {
+    std::printf("  detection delay   none: no object was detected\n");
+  } else {
+    std::printf("  detection delay   mean %.3f s (%.2f frames), max %.3f s from the first returned point (%zu detected objects)\n",
+                r.detection_delay_s, r.detection_delay_frames, r.detection_delay_max_s, r.objects_detected);
+    std::printf("                    mean %.3f s (%.2f frames) from the first frame with %d returns\n",
+                r.detection_delay_visible_s, r.detection_delay_visible_frames, args.options.visible_points);
+  }
   std::printf("  time              median %.3f ms/frame, p99 %.3f ms/frame, %.3f us/point\n", r.ms_per_frame_median,
               r.ms_per_frame_p99, r.us_per_point);
   std::printf("  memory            %.1f MB\n", r.memory_mb);

@@ -3,6 +3,7 @@
 #include <string>
 
 #include "commands.hpp"
+#include "dynfly/bench/trial.hpp"
 #include "dynfly/sim/recording.hpp"
 #include "dynfly/sim/scene.hpp"
 
@@ -11,14 +12,30 @@ namespace {
 
 struct RecordArgs {
   std::string scene = "paper_scene1";
+  std::string path = "straight";
   sim::RecordOptions options;
 };
 
 void RunRecord(const RecordArgs& args) {
   const sim::Scene scene = sim::LoadScene(args.scene);
+  sim::RecordOptions options = args.options;
+  if (args.path == "flown") {
+    if (options.speed_mps > 0.0) throw Error("--speed applies to --path straight; a flown path keeps its own speeds");
+    // The closed loop with ground-truth perception, so the recording does not depend on the
+    // detector or tracker that will be evaluated on it.
+    bench::TrialOptions trial;
+    trial.planner = system::Planner::kDynIpcOracle;
+    trial.seed = options.seed;
+    const bench::TrialResult flight = bench::RunTrial(scene, trial);
+    std::printf("flew %s seed %llu with %s: %s (%s), %.2f s\n", scene.name.c_str(),
+                static_cast<unsigned long long>(options.seed), flight.planner.c_str(), sim::OutcomeName(flight.outcome),
+                flight.reason.c_str(), flight.t_flight_s);
+    options.flown = bench::FlownPath(flight);
+    options.flown_by = flight.planner;
+  }
   std::printf("recording %s (%s) seed %llu -> %s\n", scene.name.c_str(), scene.sensor.type.c_str(),
-              static_cast<unsigned long long>(args.options.seed), args.options.out_dir.c_str());
-  const sim::RecordSummary s = sim::Record(scene, args.options);
+              static_cast<unsigned long long>(options.seed), options.out_dir.c_str());
+  const sim::RecordSummary s = sim::Record(scene, options);
   const double ratio = s.sim_wall_s > 0.0 ? s.sim_duration_s / s.sim_wall_s : 0.0;
   std::printf("  frames             %llu (%.1f Hz, %.2f s simulated)\n", static_cast<unsigned long long>(s.frames),
               scene.sensor.rate_hz, s.sim_duration_s);
@@ -28,7 +45,7 @@ void RunRecord(const RecordArgs& args) {
               s.sim_wall_s > 0.0 ? 1e-6 * static_cast<double>(s.rays) / s.sim_wall_s : 0.0);
   std::printf("  simulation         %.3f s wall, %.1f x faster than real time\n", s.sim_wall_s, ratio);
   std::printf("  total with writing %.3f s wall\n", s.wall_s);
-  std::printf("  straight line      %s: %s\n", sim::OutcomeName(s.status.outcome), s.status.reason.c_str());
+  std::printf("  %-18s %s: %s\n", args.path == "flown" ? "flown path" : "straight line", sim::OutcomeName(s.status.outcome), s.status.reason.c_str());
   std::printf("  min clearance      static %.2f m, moving %.2f m\n", s.status.min_static_clearance_m,
               s.status.min_moving_clearance_m);
 }
@@ -37,15 +54,20 @@ void RunRecord(const RecordArgs& args) {
 
 void AddSceneCommands(CLI::App& app) {
   auto args = std::make_shared<RecordArgs>();
-  CLI::App* rec = app.add_subcommand("record", "Fly the straight start-to-goal line kinematically and write the sensor stream "
-                                               "as a SemanticKITTI-style sequence (docs/recording.md)");
+  CLI::App* rec = app.add_subcommand("record", "Fly the straight start-to-goal line, or a closed-loop flight, kinematically "
+                                               "and write the sensor stream as a SemanticKITTI-style sequence "
+                                               "(docs/recording.md)");
   rec->add_option("scene", args->scene, "Scene file or built-in scene name")->capture_default_str();
   rec->add_option("--out", args->options.out_dir, "Output folder")->required();
   rec->add_option("--seed", args->options.seed, "Trial seed (world draws, phases, noise)")->capture_default_str();
   rec->add_option("--duration", args->options.duration_s, "Seconds to record; 0: until the goal (capped by the time limit)")
       ->capture_default_str()->check(CLI::NonNegativeNumber);
-  rec->add_option("--speed", args->options.speed_mps, "Flight speed [m/s]; 0: the scene's reference_speed_mps")
+  rec->add_option("--speed", args->options.speed_mps, "Flight speed [m/s] of the straight line; 0: the scene's reference_speed_mps")
       ->capture_default_str()->check(CLI::NonNegativeNumber);
+  rec->add_option("--path", args->path,
+                  "straight: the start-to-goal line at --speed (may run through obstacles); flown: the flight of a "
+                  "closed-loop trial with the dynipc-oracle planner and the same seed (collision-free where it succeeds)")
+      ->capture_default_str()->check(CLI::IsMember({"straight", "flown"}));
   rec->callback([args] { RunRecord(*args); });
 
   CLI::App* list = app.add_subcommand("scenes", "List the built-in scenes");

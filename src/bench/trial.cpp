@@ -55,6 +55,18 @@ std::vector<TrackedObstacle> TruthTracks(const sim::World& world, double t_s) {
   return out;
 }
 
+std::vector<VehicleState> FlownPath(const TrialResult& result) {
+  std::vector<VehicleState> path = result.trajectory;
+  // The flight ended between two odometry samples.
+  if (!path.empty() && result.t_flight_s > path.back().t_s) {
+    VehicleState end = path.back();
+    end.t_s = result.t_flight_s;
+    end.T_WB.p = result.end_p_W;
+    path.push_back(end);
+  }
+  return path;
+}
+
 namespace {
 
 double FixedLatencyMs(const std::string& latency) {

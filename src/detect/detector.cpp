@@ -201,6 +201,7 @@ struct MovingPointDetector::Impl {
   // Per-frame scratch.
   std::vector<Eigen::Vector3f> p_W;
   std::vector<std::uint8_t> valid;
+  std::vector<std::uint8_t> seen_static;  // per point: its newest-image pixel holds a static point at its range
 
   std::size_t ImageCount() const { return images.size(); }
   const DepthImage* Image(int age) const {  // age 0: newest
@@ -341,6 +342,7 @@ Status DetectorOptions::Validate() const {
       InRange("cluster_extend", cluster_extend, 1, 3),
       InRange("cluster_min_voxels", cluster_min_voxels, 1, 1e6),
       InRange("box_margin_m", box_margin_m, 0.0, 10.0),
+      InRange("seen_static_tol_m", seen_static_tol_m, 0.0, 10.0),
       Positive("ground_dist_m", ground_dist_m),
       InRange("ground_max_tilt_deg", ground_max_tilt_deg, 0.0, 89.0),
       InRange("ground_ransac_iterations", ground_ransac_iterations, 1, 10000),
@@ -390,6 +392,18 @@ bool ConsistentWithStatic(const ImageGeometry& geo, const DepthImage& img, const
   };
   // The point's own pixel first: a static point usually matches there.
   return match(px.row * geo.width + px.col) || geo.ForWindow(px.col, px.row, hw, vw, match);
+}
+
+// The pixel of `img` holds a static point within tol of range px.range_m.
+bool SeenStatic(const ImageGeometry& geo, const DepthImage& img, const Pixel& px, float tol) {
+  const auto i = static_cast<std::size_t>(px.row * geo.width + px.col);
+  const float d = px.range_m;
+  if (img.static_min[i] > d + tol || img.static_max[i] < d - tol) return false;
+  for (std::int32_t k = img.head[i]; k >= 0; k = img.points[static_cast<std::size_t>(k)].next) {
+    const StoredPoint& q = img.points[static_cast<std::size_t>(k)];
+    if (q.is_static != 0 && std::fabs(q.range_m - d) <= tol) return true;
+  }
+  return false;
 }
 
 // q lies on a surface of its own frame, not at a depth edge: no same-frame neighbour differs in
@@ -552,7 +566,7 @@ std::size_t MovingPointDetector::MemoryBytes() const {
   for (const DepthImage& img : impl_->images) bytes += img.Bytes();
   for (const PendingFrame& f : impl_->pending) bytes += f.points.capacity() * sizeof(PendingPoint);
   for (const PendingFrame& f : impl_->spare) bytes += f.points.capacity() * sizeof(PendingPoint);
-  bytes += impl_->p_W.capacity() * sizeof(Eigen::Vector3f) + impl_->valid.capacity();
+  bytes += impl_->p_W.capacity() * sizeof(Eigen::Vector3f) + impl_->valid.capacity() + impl_->seen_static.capacity();
   bytes += impl_->frame_out.MemoryBytes() + impl_->geo.in_view.capacity();
   return bytes;
 }
@@ -642,6 +656,8 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
   // 2. The three tests, against the images as they were before this frame.
   m.p_W.resize(n);
   m.valid.assign(n, 0);
+  m.seen_static.assign(n, 0);
+  const float seen_tol = static_cast<float>(options_.seen_static_tol_m);
   const Eigen::Matrix3f R_WS = T_WS.R().cast<float>();
   const Eigen::Vector3f t_WS = T_WS.p.cast<float>();
   const int n_img = static_cast<int>(m.images.size());
@@ -685,6 +701,7 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
     if (n_views > 0) {
       // Test 1, newest image first; stop once the votes are reached or out of reach.
       const Pixel newest_px = m.geo.Project(views[0].R_IS * p_S + views[0].t_IS);
+      if (newest_px.ok && seen_tol > 0.0F) m.seen_static[i] = SeenStatic(m.geo, *views[0].img, newest_px, seen_tol) ? 1 : 0;
       int votes = 0;
       for (int k = 0; k < n_views && votes + (n_views - k) >= thr1; ++k) {
         const View& v = views[k];
@@ -730,7 +747,7 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
 
   // 3. Frame-out: whole objects from the event points.
   if (options_.frame_out) {
-    m.frame_out.Run(m.p_W, m.valid, labels.point_out, serial, labels.frame_out, stats_);
+    m.frame_out.Run(m.p_W, m.valid, m.seen_static, labels.point_out, serial, labels.frame_out, stats_);
   } else {
     labels.frame_out = labels.point_out;
   }

@@ -101,7 +101,7 @@ std::size_t FrameOut::MemoryBytes() const {
   std::size_t b = ev_hash_.MemoryBytes() + local_.MemoryBytes();
   b += (ev_coord_.capacity() + vox_of_.capacity() + lv_coord_.capacity()) * sizeof(Eigen::Vector3i);
   b += (parent_.capacity() + comp_of_root_.capacity() + lv_count_.capacity() + lv_first_.capacity() +
-        lv_fill_.capacity() + lv_points_.capacity() + lv_part_.capacity() + queue_.capacity() + ground_.capacity() +
+        lv_fill_.capacity() + lv_points_.capacity() + lv_part_.capacity() + lv_seen_.capacity() + queue_.capacity() + ground_.capacity() +
         keep_.capacity()) *
        sizeof(int);
   b += comps_.capacity() * sizeof(Component) + lv_event_.capacity() + lv_member_.capacity() + point_member_.capacity();
@@ -110,7 +110,7 @@ std::size_t FrameOut::MemoryBytes() const {
 }
 
 void FrameOut::Run(const std::vector<Eigen::Vector3f>& p_W, const std::vector<std::uint8_t>& valid,
-                   const std::vector<PointLabel>& point_out, std::uint32_t serial, std::vector<PointLabel>& labels_out,
+                   const std::vector<std::uint8_t>& seen_static, const std::vector<PointLabel>& point_out, std::uint32_t serial, std::vector<PointLabel>& labels_out,
                    DetectorStats& stats) {
   const std::size_t n = p_W.size();
   labels_out.assign(n, PointLabel::kStatic);
@@ -195,7 +195,7 @@ void FrameOut::Run(const std::vector<Eigen::Vector3f>& p_W, const std::vector<st
     }
   }
   for (std::size_t c = 0; c < kept; ++c) {
-    ProcessCluster(comps_[c], candidates_[c], p_W, point_out, Mix((std::uint64_t{serial} << 20) ^ c), labels_out, stats);
+    ProcessCluster(comps_[c], candidates_[c], p_W, seen_static, point_out, Mix((std::uint64_t{serial} << 20) ^ c), labels_out, stats);
   }
 }
 
@@ -283,8 +283,8 @@ bool FrameOut::GroundLike(int v, const std::vector<Eigen::Vector3f>& p_W, bool h
 }
 
 void FrameOut::ProcessCluster(const Component& comp, const std::vector<int>& cand,
-                              const std::vector<Eigen::Vector3f>& p_W, const std::vector<PointLabel>& point_out,
-                              std::uint64_t seed, std::vector<PointLabel>& labels_out, DetectorStats& stats) {
+                              const std::vector<Eigen::Vector3f>& p_W, const std::vector<std::uint8_t>& seen_static,
+                              const std::vector<PointLabel>& point_out, std::uint64_t seed, std::vector<PointLabel>& labels_out, DetectorStats& stats) {
   // Local voxels of the candidates, their points in CSR order.
   local_.Clear(cand.size());
   lv_coord_.clear();
@@ -310,11 +310,20 @@ void FrameOut::ProcessCluster(const Component& comp, const std::vector<int>& can
   for (std::size_t k = 0; k < cand.size(); ++k) {
     lv_points_[static_cast<std::size_t>(lv_fill_[static_cast<std::size_t>(voxel_of_cand[k])]++)] = cand[k];
   }
+  // A point stays static if it is no event and its surface was seen static before.
+  const auto known_static = [&](int i) {
+    const auto u = static_cast<std::size_t>(i);
+    return seen_static[u] != 0 && point_out[u] != PointLabel::kDynamic;
+  };
   lv_event_.assign(nv, 0);
   lv_member_.assign(nv, 0);
+  lv_seen_.assign(nv, 0);
   for (std::size_t v = 0; v < nv; ++v) {
     lv_event_[v] = ev_hash_.Find(KeyOf(lv_coord_[v])) >= 0 ? 1 : 0;
     lv_member_[v] = (lv_event_[v] != 0 || Inside(lv_coord_[v], comp.lo, comp.hi)) ? 1 : 0;
+    for (int k = lv_first_[v]; k < lv_first_[v] + lv_count_[v]; ++k) {
+      lv_seen_[v] += known_static(lv_points_[static_cast<std::size_t>(k)]) ? 1 : 0;
+    }
   }
   // Box fill at point level: a point of a box voxel belongs to the object if it lies in the
   // metric box of the event points (a voxel-aligned box would add up to a voxel all round).
@@ -331,7 +340,8 @@ void FrameOut::ProcessCluster(const Component& comp, const std::vector<int>& can
   }
   Eigen::Vector4f plane = Eigen::Vector4f::Zero();
   const bool has_plane = FitGround(p_W, seed, plane);
-  // Region growth into neighbouring non-ground voxels with more than 2 points.
+  // Region growth into neighbouring non-ground voxels with more than 2 points, most of them not
+  // seen static before.
   queue_.clear();
   for (std::size_t v = 0; v < nv; ++v) {
     if (lv_member_[v] != 0) queue_.push_back(static_cast<int>(v));
@@ -340,13 +350,14 @@ void FrameOut::ProcessCluster(const Component& comp, const std::vector<int>& can
     const Eigen::Vector3i x = lv_coord_[static_cast<std::size_t>(queue_[head])];
     for (const Eigen::Vector3i& off : ring1_) {
       const int w = local_.Find(KeyOf(x + off));
-      if (w < 0 || lv_member_[static_cast<std::size_t>(w)] != 0 || lv_count_[static_cast<std::size_t>(w)] <= 2) continue;
+      const auto uw = static_cast<std::size_t>(w);
+      if (w < 0 || lv_member_[uw] != 0 || lv_count_[uw] <= 2 || 2 * lv_seen_[uw] > lv_count_[uw]) continue;
       if (GroundLike(w, p_W, has_plane, plane)) continue;
       lv_member_[static_cast<std::size_t>(w)] = 2;  // grown: all its points belong
       queue_.push_back(w);
     }
   }
-  // Member points: off the ground plane.
+  // Member points: off the ground plane, not seen static before.
   const float gd = static_cast<float>(o_.ground_dist_m);
   point_member_.assign(cand.size(), 0);
   lv_part_.assign(nv, -1);
@@ -357,10 +368,11 @@ void FrameOut::ProcessCluster(const Component& comp, const std::vector<int>& can
     int members = 0;
     const bool grown = lv_member_[v] == 2;
     for (int k = lv_first_[v]; k < lv_first_[v] + lv_count_[v]; ++k) {
-      const Eigen::Vector3f& p = p_W[static_cast<std::size_t>(lv_points_[static_cast<std::size_t>(k)])];
+      const int i = lv_points_[static_cast<std::size_t>(k)];
+      const Eigen::Vector3f& p = p_W[static_cast<std::size_t>(i)];
       const bool on_ground = has_plane && std::fabs(plane.head<3>().dot(p) + plane.w()) <= gd;
       const bool in = grown || in_box(p);
-      point_member_[static_cast<std::size_t>(k)] = (in && !on_ground) ? 1 : 0;
+      point_member_[static_cast<std::size_t>(k)] = (in && !on_ground && !known_static(i)) ? 1 : 0;
       members += point_member_[static_cast<std::size_t>(k)];
     }
     if (members == 0) lv_member_[v] = 0;

@@ -38,10 +38,11 @@ inline std::uint64_t PackVoxel(int x, int y, int z) {
 class FrameOut {
  public:
   void Configure(const DetectorOptions& options);
-  // Event points: those point_out labels dynamic. labels_out: static for every point but
-  // those of kept clusters.
+  // Event points: those point_out labels dynamic. seen_static: points on a surface seen static
+  // before (never filled or grown into unless they are events). labels_out: static for every
+  // point but those of kept clusters.
   void Run(const std::vector<Eigen::Vector3f>& p_W, const std::vector<std::uint8_t>& valid,
-           const std::vector<PointLabel>& point_out, std::uint32_t serial, std::vector<PointLabel>& labels_out,
+           const std::vector<std::uint8_t>& seen_static, const std::vector<PointLabel>& point_out, std::uint32_t serial, std::vector<PointLabel>& labels_out,
            DetectorStats& stats);
   std::size_t MemoryBytes() const;
 
@@ -55,8 +56,8 @@ class FrameOut {
   Eigen::Vector3i VoxelOf(const Eigen::Vector3f& p) const;
   int FindRoot(int v);
   void ProcessCluster(const Component& comp, const std::vector<int>& candidates,
-                      const std::vector<Eigen::Vector3f>& p_W, const std::vector<PointLabel>& point_out,
-                      std::uint64_t seed, std::vector<PointLabel>& labels_out, DetectorStats& stats);
+                      const std::vector<Eigen::Vector3f>& p_W, const std::vector<std::uint8_t>& seen_static,
+                      const std::vector<PointLabel>& point_out, std::uint64_t seed, std::vector<PointLabel>& labels_out, DetectorStats& stats);
   bool FitGround(const std::vector<Eigen::Vector3f>& p_W, std::uint64_t seed, Eigen::Vector4f& plane);
   bool GroundLike(int voxel, const std::vector<Eigen::Vector3f>& p_W, bool has_plane,
                   const Eigen::Vector4f& plane) const;
@@ -78,7 +79,7 @@ class FrameOut {
   // One cluster's local voxels.
   VoxelHash local_;
   std::vector<Eigen::Vector3i> lv_coord_;
-  std::vector<int> lv_count_, lv_first_, lv_fill_, lv_points_, lv_part_;
+  std::vector<int> lv_count_, lv_first_, lv_fill_, lv_points_, lv_part_, lv_seen_;
   std::vector<std::uint8_t> lv_event_, lv_member_;
   std::vector<int> queue_, ground_, keep_;
   std::vector<std::uint8_t> point_member_;

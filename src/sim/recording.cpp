@@ -32,6 +32,7 @@ File Open(const fs::path& path, const char* mode) {
 
 Status RecordOptions::Validate() const {
   if (out_dir.empty()) return Status::Invalid("out_dir must not be empty");
+  if (!flown.empty() && speed_mps > 0.0) return Status::Invalid("speed_mps applies to the straight line, not to a flown path");
   return check::First({check::NonNegative("duration_s", duration_s), check::NonNegative("speed_mps", speed_mps)});
 }
 
@@ -40,8 +41,9 @@ RecordSummary Record(const Scene& scene, const RecordOptions& options) {
   const SteadyTimer total_timer;
   const double speed = options.speed_mps > 0.0 ? options.speed_mps : scene.reference_speed_mps;
   const double length = (scene.goal_W - scene.start_W).norm();
-  const double duration =
-      options.duration_s > 0.0 ? options.duration_s : std::min(length / speed, scene.time_limit_s);
+  const bool flown = !options.flown.empty();
+  const double flight_s = flown ? options.flown.back().t_s : length / speed;
+  const double duration = options.duration_s > 0.0 ? options.duration_s : std::min(flight_s, scene.time_limit_s);
 
   const fs::path dir(options.out_dir);
   std::error_code ec;
@@ -51,7 +53,8 @@ RecordSummary Record(const Scene& scene, const RecordOptions& options) {
 
   Simulator sim(scene, options.seed);
   OdometrySource odometry(scene.odometry, Scene::StreamSeed(options.seed, 3));
-  const auto trajectory = StraightLineTrajectory(scene.start_W, scene.goal_W, speed);
+  const auto trajectory =
+      flown ? SampledTrajectory(options.flown) : StraightLineTrajectory(scene.start_W, scene.goal_W, speed);
 
   File poses = Open(dir / "poses.txt", "w");
   File poses_true = Open(dir / "poses_true.txt", "w");
@@ -116,7 +119,9 @@ RecordSummary Record(const Scene& scene, const RecordOptions& options) {
   meta["scene"] = scene.name;
   meta["scene_source"] = scene.source;
   meta["seed"] = options.seed;
-  meta["speed_mps"] = speed;
+  meta["path"] = flown ? "flown" : "straight";
+  if (flown) meta["flown_by"] = options.flown_by;
+  if (!flown) meta["speed_mps"] = speed;
   meta["duration_s"] = duration;
   meta["sensor"] = scene.sensor.type;
   meta["sensor_rate_hz"] = scene.sensor.rate_hz;
@@ -126,8 +131,8 @@ RecordSummary Record(const Scene& scene, const RecordOptions& options) {
   meta["moving_points"] = summary.moving_points;
   meta["moving_objects"] = sim.world().description().moving.size();
   meta["static_objects"] = sim.world().description().statics.size();
-  meta["straight_line_outcome"] = OutcomeName(summary.status.outcome);
-  meta["straight_line_reason"] = summary.status.reason;
+  meta["path_outcome"] = OutcomeName(summary.status.outcome);
+  meta["path_reason"] = summary.status.reason;
   std::ofstream(dir / "sequence.json") << meta.dump(2) << "\n";
   summary.wall_s = total_timer.ElapsedS();
   return summary;

@@ -149,4 +149,38 @@ Simulator::KinematicTrajectory StraightLineTrajectory(const Eigen::Vector3d& sta
   };
 }
 
+Simulator::KinematicTrajectory SampledTrajectory(std::vector<VehicleState> samples) {
+  if (samples.empty()) throw Error("sampled trajectory: no samples");
+  for (std::size_t i = 0; i < samples.size(); ++i) {
+    const std::string which = "sampled trajectory: sample " + std::to_string(i);
+    if (!samples[i].AllFinite()) throw Error(which + " is not finite");
+    if (i > 0 && !(samples[i].t_s > samples[i - 1].t_s)) {
+      throw Error(which + Format(" at t=%.6f s does not follow t=%.6f s", samples[i].t_s, samples[i - 1].t_s));
+    }
+  }
+  return [samples = std::move(samples)](double t_s) {
+    const auto after = std::upper_bound(samples.begin(), samples.end(), t_s,
+                                        [](double t, const VehicleState& s) { return t < s.t_s; });
+    VehicleState s;
+    if (after == samples.begin()) {
+      s = samples.front();
+    } else if (after == samples.end()) {
+      s = samples.back();
+      s.v_WB_W.setZero();  // hovering where the flight ended
+      s.w_WB_B.setZero();
+      s.a_WB_W.setZero();
+    } else {
+      const VehicleState& a = *(after - 1);
+      const VehicleState& b = *after;
+      const double u = (t_s - a.t_s) / (b.t_s - a.t_s);
+      s.T_WB = Pose(a.T_WB.q.slerp(u, b.T_WB.q).normalized(), a.T_WB.p + u * (b.T_WB.p - a.T_WB.p));
+      s.v_WB_W = a.v_WB_W + u * (b.v_WB_W - a.v_WB_W);
+      s.w_WB_B = a.w_WB_B + u * (b.w_WB_B - a.w_WB_B);
+      s.a_WB_W = a.a_WB_W + u * (b.a_WB_W - a.a_WB_W);
+    }
+    s.t_s = t_s;
+    return s;
+  };
+}
+
 }  // namespace dynfly::sim

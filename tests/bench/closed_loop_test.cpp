@@ -8,6 +8,7 @@
 #include "dynfly/bench/campaign.hpp"
 #include "dynfly/bench/replay.hpp"
 #include "dynfly/bench/trial.hpp"
+#include "dynfly/sim/recording.hpp"
 #include "dynfly/sim/scene.hpp"
 
 namespace dynfly::bench {
@@ -73,6 +74,35 @@ TEST(ClosedLoop, AvoidsASingleCrossingBall) {
     EXPECT_TRUE(r.success) << planner << ": " << r.reason;
     EXPECT_GT(r.min_moving_clearance_m, 0.25) << planner;
   }
+}
+
+TEST(ClosedLoop, ARecordingOfAFlownTrialFollowsItToTheGoal) {
+  // The oracle flies around a box on the straight line; the recording along its path reaches
+  // the goal without the collision the straight line has.
+  const sim::Scene scene = MakeScene("detour", "static:\n  - {type: box, size: [1, 2, 4], center: [6, 0, 2]}\n");
+  TrialOptions o;
+  o.planner = system::Planner::kDynIpcOracle;
+  const TrialResult r = RunTrial(scene, o);
+  ASSERT_TRUE(r.success) << r.reason;
+  const std::vector<VehicleState> path = FlownPath(r);
+  ASSERT_GT(path.size(), r.trajectory.size());
+  EXPECT_DOUBLE_EQ(path.back().t_s, r.t_flight_s);
+  EXPECT_EQ(path.back().T_WB.p, r.end_p_W);
+  const auto dir = std::filesystem::temp_directory_path() / "dynfly_flown_recording_test";
+  std::filesystem::remove_all(dir);
+  sim::RecordOptions rec;
+  rec.out_dir = dir.string();
+  rec.seed = o.seed;
+  rec.flown = path;
+  const sim::RecordSummary flown = sim::Record(scene, rec);
+  EXPECT_EQ(flown.status.outcome, sim::Outcome::kSuccess) << flown.status.reason;
+  EXPECT_NEAR(flown.status.end_time_s, r.t_flight_s, 0.011);
+  EXPECT_GT(flown.status.min_static_clearance_m, 0.25);
+  rec.flown.clear();
+  rec.duration_s = r.t_flight_s;
+  const sim::RecordSummary straight = sim::Record(scene, rec);
+  EXPECT_EQ(straight.status.outcome, sim::Outcome::kCollisionStatic) << straight.status.reason;
+  std::filesystem::remove_all(dir);
 }
 
 TEST(ClosedLoop, SameSeedSameResult) {

@@ -593,6 +593,47 @@ TEST(DetectorTest1, SphereCrossingInFrontOfAWallIsFoundByOcclusion) {
   EXPECT_LT(background.FrameRate(), 5e-3);
 }
 
+// A ball brushing past a pillar: the frame-out box fill and growth must not take the
+// pillar with it; the pillar was seen static in the newest depth image at the same pixel and
+// range.
+Counts PillarBeforeTheBall(double seen_static_tol_m, Counts& ball) {
+  // The ball (radius 0.4 m) crosses at 3 m/s 3.85 m ahead, brushing through the back 5 cm of a
+  // pillar 0.3 m square (as the spheres of paper_scene2 pass through boxes), in front of a wall
+  // 7 m ahead.
+  Scene scene;
+  scene.objects.push_back(Box(1, {7.25, 0.0, 1.5}, {0.25, 8.0, 1.5}));
+  scene.objects.push_back(Box(3, {3.4, 0.0, 1.5}, {0.15, 0.15, 1.5}));
+  scene.objects.push_back(Sphere(2, {3.85, -4.2 - 3.0 * 0.8, 1.0}, 0.4, {0.0, 3.0, 0.0}));
+  DetectorOptions o = DetectorOptions::Preset("depth_camera");
+  o.seen_static_tol_m = seen_static_tol_m;
+  MovingPointDetector det(o);
+  Counts pillar;
+  RunSequence(det, scene, Camera(), 30.0, 60, StaticPose({0.0, 0.0, 1.0}), 23,
+              [&](int, double t, const Frame& f, const FrameLabels& labels) {
+                if (t < 1.3) return;
+                for (std::size_t i = 0; i < f.points.size(); ++i) {
+                  if (f.truth[i] == 2) Add(ball, labels, i);
+                  if (f.truth[i] == 3) Add(pillar, labels, i);
+                }
+              });
+  return pillar;
+}
+
+TEST(DetectorFrameOut, APillarBeforeTheBallStaysStatic) {
+  if (kSlowBuild) GTEST_SKIP() << kOptimizedOnly;
+  Counts ball, ball_off;
+  const Counts pillar = PillarBeforeTheBall(0.1, ball);
+  const Counts pillar_off = PillarBeforeTheBall(0.0, ball_off);
+  SCOPED_TRACE(Report("seen-static check on: ball " + Describe(ball) + "; pillar " + Describe(pillar) +
+                      " | off: ball " + Describe(ball_off) + "; pillar " + Describe(pillar_off)));
+  ASSERT_GT(ball.points, 2000);
+  ASSERT_GT(pillar.points, 10000);
+  EXPECT_GT(ball.FrameRate(), 0.8);
+  // Without the check the box fill and the growth take pillar points next to the ball.
+  EXPECT_GT(pillar_off.frame_dyn, 5 * std::max(1L, pillar.frame_dyn));
+  EXPECT_LT(pillar.FrameRate(), 2e-3);
+}
+
 // ---------------------------------------------------------------------------------------------
 // Tests 2 and 3: motion along the beam, against the sky
 

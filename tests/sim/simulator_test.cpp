@@ -97,6 +97,43 @@ TEST(Simulator, KinematicFlightReachesGoalAndHitsAMovingObject) {
   EXPECT_NEAR(ok.status().end_time_s, 9.5 / 3.0, 2e-3);
 }
 
+VehicleState StateAt(double t_s, const Eigen::Vector3d& p_W, double yaw_rad,
+                     const Eigen::Vector3d& v_W = Eigen::Vector3d::Zero()) {
+  VehicleState s;
+  s.t_s = t_s;
+  s.T_WB = Pose(Eigen::Quaterniond(Eigen::AngleAxisd(yaw_rad, Eigen::Vector3d::UnitZ())), p_W);
+  s.v_WB_W = v_W;
+  return s;
+}
+
+TEST(SampledTrajectory, InterpolatesBetweenSamplesAndHoldsOutside) {
+  const auto traj = SampledTrajectory({StateAt(1.0, {0, 0, 1}, 0.0, {2, 0, 0}), StateAt(2.0, {2, 0, 1}, M_PI / 2, {0, 2, 0})});
+  const VehicleState mid = traj(1.25);
+  EXPECT_DOUBLE_EQ(mid.t_s, 1.25);
+  EXPECT_NEAR((mid.T_WB.p - Eigen::Vector3d(0.5, 0, 1)).norm(), 0.0, 1e-12);
+  EXPECT_NEAR((mid.v_WB_W - Eigen::Vector3d(1.5, 0.5, 0)).norm(), 0.0, 1e-12);
+  const Eigen::Vector3d x = mid.T_WB.R() * Eigen::Vector3d::UnitX();
+  EXPECT_NEAR(std::atan2(x.y(), x.x()), M_PI / 8, 1e-9);  // slerp: a quarter of the way to 90 degrees
+  const VehicleState before = traj(0.0);
+  EXPECT_NEAR((before.T_WB.p - Eigen::Vector3d(0, 0, 1)).norm(), 0.0, 1e-12);
+  const VehicleState after = traj(5.0);
+  EXPECT_NEAR((after.T_WB.p - Eigen::Vector3d(2, 0, 1)).norm(), 0.0, 1e-12);
+  EXPECT_EQ(after.v_WB_W, Eigen::Vector3d::Zero()) << "hovering where the flight ended";
+  EXPECT_DOUBLE_EQ(after.t_s, 5.0);
+}
+
+TEST(SampledTrajectory, RefusesEmptyUnorderedOrNonFiniteSamples) {
+  EXPECT_THROW(SampledTrajectory({}), Error);
+  EXPECT_THROW(SampledTrajectory({StateAt(1.0, {0, 0, 1}, 0), StateAt(1.0, {1, 0, 1}, 0)}), Error);
+  EXPECT_THROW(SampledTrajectory({StateAt(0.0, {0, 0, 1}, 0), StateAt(1.0, {NAN, 0, 1}, 0)}), Error);
+  try {
+    SampledTrajectory({StateAt(2.0, {0, 0, 1}, 0), StateAt(1.0, {1, 0, 1}, 0)});
+    ADD_FAILURE() << "no error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("sample 1"), std::string::npos) << e.what();
+  }
+}
+
 TEST(Odometry, DelayDropoutsAndNoise) {
   OdometryOptions o;
   o.delay_s = 0.05;
@@ -177,6 +214,55 @@ TEST(Recording, SameSceneAndSeedGiveByteIdenticalSequences) {
     ++lines;
   }
   EXPECT_EQ(lines, 30);
+  fs::remove_all(root);
+}
+
+TEST(Recording, AFlownPathIsFollowedAndReported) {
+  // A quarter circle of radius 4 m at 2 m/s around (0, 4, 2), facing along the flight, sampled
+  // at 100 Hz like a trial's trajectory.
+  const Scene scene = LoadScene("paper_scene1");
+  std::vector<VehicleState> flown;
+  const double w = 2.0 / 4.0;
+  for (int k = 0; k <= 100; ++k) {
+    const double t = 0.01 * k;
+    const double a = w * t;
+    flown.push_back(StateAt(t, {4 * std::sin(a), 4 - 4 * std::cos(a), 2}, a, {2 * std::cos(a), 2 * std::sin(a), 0}));
+  }
+  const fs::path root = fs::temp_directory_path() / "dynfly_recording_flown_test";
+  fs::remove_all(root);
+  RecordOptions o;
+  o.out_dir = root.string();
+  o.flown = flown;
+  o.flown_by = "test";
+  const RecordSummary sum = Record(scene, o);
+  EXPECT_EQ(sum.frames, 30u);  // the flown path's 1.0 s at 30 Hz (frames at 0, 1/30, ..., 29/30 s)
+  EXPECT_DOUBLE_EQ(sum.sim_duration_s, 1.0);
+  const std::string meta = ReadFile(root / "sequence.json");
+  EXPECT_NE(meta.find("\"path\": \"flown\""), std::string::npos) << meta;
+  EXPECT_NE(meta.find("\"flown_by\": \"test\""), std::string::npos) << meta;
+  EXPECT_EQ(meta.find("speed_mps"), std::string::npos) << meta;
+  // Frame k's true sensor pose is the path's body pose at its stamp times the extrinsic.
+  std::istringstream poses(ReadFile(root / "poses_true.txt"));
+  std::istringstream times(ReadFile(root / "times.txt"));
+  const Pose T_BS = Simulator(scene, 0).sensor().T_BS();
+  int k = 0;
+  for (std::string line; std::getline(poses, line); ++k) {
+    std::istringstream ls(line);
+    double m[12];
+    for (double& v : m) ls >> v;
+    double t = 0;
+    times >> t;
+    const double a = w * t;
+    const Pose T_WB(Eigen::Quaterniond(Eigen::AngleAxisd(a, Eigen::Vector3d::UnitZ())),
+                    Eigen::Vector3d(4 * std::sin(a), 4 - 4 * std::cos(a), 2));
+    const Pose T_WS = T_WB * T_BS;
+    EXPECT_NEAR((Eigen::Vector3d(m[3], m[7], m[11]) - T_WS.p).norm(), 0.0, 2e-3) << "frame " << k;  // chords of 2 cm
+    EXPECT_NEAR(m[0], T_WS.R()(0, 0), 1e-3) << "frame " << k;
+  }
+  EXPECT_EQ(k, 30);
+  // A flown path keeps its own speeds.
+  o.speed_mps = 2.0;
+  EXPECT_THROW(Record(scene, o), Error);
   fs::remove_all(root);
 }
 

@@ -517,11 +517,12 @@ async function main() {
     const back = await glImage(page);
     check('inlined: clicking "Points" again restores the view', (await hookState(page)).layers.points === true && diffFraction(before, back) === 0);
     // The MPC plan often runs along the A* path and is drawn under it: it is compared with the
-    // path hidden, so the check does not depend on the flight.
-    for (const [k, name, hide] of [
-      ['corridors', 'Corridors', null],
-      ['world', 'World', null],
-      ['mpc', 'MPC prediction', 'path'],
+    // path hidden. It is a thin line whose length on screen depends on the flight, so any changed
+    // pixel counts (the view is exactly reproducible: see the "Points" check above).
+    for (const [k, name, hide, minChange] of [
+      ['corridors', 'Corridors', null, 0.0002],
+      ['world', 'World', null, 0.0002],
+      ['mpc', 'MPC prediction', 'path', 0],
     ]) {
       if (hide) await page.click(`#layer-${hide}`);
       const base = hide ? await glImage(page) : before;
@@ -530,7 +531,7 @@ async function main() {
       const on = (await hookState(page)).layers[k];
       await page.click(`#layer-${k}`);
       if (hide) await page.click(`#layer-${hide}`);
-      check(`inlined: toggling "${name}" changes the view`, on === false && diffFraction(base, im) > 0.0002, `${(diffFraction(base, im) * 100).toFixed(2)}% changed`);
+      check(`inlined: toggling "${name}" changes the view`, on === false && diffFraction(base, im) > minChange, `${(diffFraction(base, im) * 100).toFixed(3)}% changed`);
     }
     // truth colouring: only differs where detector and truth disagree, so compare point colours
     await page.click('#layer-truth');

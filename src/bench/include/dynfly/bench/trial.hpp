@@ -72,6 +72,11 @@ using TrialObserver = std::function<void(const sim::Simulator&, const system::Na
 // Runs one trial to its end. Throws dynfly::Error for invalid options (an unknown latency).
 TrialResult RunTrial(const sim::Scene& scene, const TrialOptions& options, const TrialObserver& observer = {});
 
+// The states a trial flew, for `sim::RecordOptions::flown`: its true trajectory (odometry
+// rate) with the state where it ended appended, so a recording along it ends where the flight
+// did (at the goal, or at its collision).
+std::vector<VehicleState> FlownPath(const TrialResult& result);
+
 // Truth for dynipc-oracle: the moving objects that exist at t_s as tracks with their exact
 // current state and a constant-velocity prediction.
 std::vector<TrackedObstacle> TruthTracks(const sim::World& world, double t_s);

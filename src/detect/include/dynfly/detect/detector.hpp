@@ -133,6 +133,8 @@ struct DetectorOptions {
   int cluster_min_voxels = 3;          // smaller components are noise; our measurement
   double box_margin_m = 0.05;          // box fill: margin around the event points' box; our choice
   bool grow = true;                    // region growth into neighbouring non-ground voxels; spec 20
+  double seen_static_tol_m = 0.1;      // a point whose pixel in the newest image holds a static point this close in range
+                                       // is not filled or grown into (the surface was there before); 0: off; our addition
   double ground_dist_m = 0.1;          // spec 20: plane inlier distance
   double ground_max_tilt_deg = 30.0;   // spec 20: ground normal within this of world up
   int ground_ransac_iterations = 40;   // our choice
@@ -205,6 +207,8 @@ struct DetectorOptions {
     v("cluster_min_voxels", s.cluster_min_voxels, "-", "frame-out: smaller components are dropped");
     v("box_margin_m", s.box_margin_m, "m", "frame-out: margin of the box fill around the event points");
     v("grow", s.grow, "-", "frame-out: grow into neighbouring voxels that are not ground-like");
+    v("seen_static_tol_m", s.seen_static_tol_m, "m",
+      "frame-out: a non-event point seen static this close in range in the newest image is neither filled nor grown into (0: off)");
     v("ground_dist_m", s.ground_dist_m, "m", "frame-out: ground plane inlier distance");
     v("ground_max_tilt_deg", s.ground_max_tilt_deg, "deg", "frame-out: ground normal within this of up");
     v("ground_ransac_iterations", s.ground_ransac_iterations, "-", "frame-out: plane hypotheses per cluster");

@@ -13,6 +13,7 @@
 
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "dynfly/sim/simulator.hpp"
 
@@ -21,8 +22,13 @@ namespace dynfly::sim {
 struct RecordOptions {
   std::string out_dir;
   std::uint64_t seed = 0;
-  double duration_s = 0.0;  // 0: the straight flight to the goal (length / speed), capped by time_limit_s
-  double speed_mps = 0.0;   // 0: the scene's reference_speed_mps
+  double duration_s = 0.0;  // 0: the whole flight (straight: length / speed), capped by time_limit_s
+  double speed_mps = 0.0;   // 0: the scene's reference_speed_mps (straight line only)
+  // The flight to record: empty for the straight start-to-goal line; otherwise the vehicle's
+  // states of a flight already flown (a closed-loop trial's true trajectory), followed
+  // kinematically with the same seed, so the world moves as it did in that flight.
+  std::vector<VehicleState> flown;
+  std::string flown_by;     // who flew `flown` (e.g. "dynipc-oracle"), for sequence.json
   Status Validate() const;
 };
 
@@ -34,11 +40,12 @@ struct RecordSummary {
   double sim_duration_s = 0.0;
   double wall_s = 0.0;       // total wall time, including writing files
   double sim_wall_s = 0.0;   // wall time of the simulation alone (sensors + world + vehicle)
-  TrialStatus status;        // what the straight line met (collisions do not stop a recording)
+  TrialStatus status;        // what the recorded path met (collisions do not stop a recording)
 };
 
-// Flies the vehicle kinematically along the straight start-to-goal line and writes the
-// sensor stream. Throws dynfly::Error on invalid options or when a file cannot be written.
+// Flies the vehicle kinematically along the straight start-to-goal line, or along the states
+// of `options.flown`, and writes the sensor stream. Throws dynfly::Error on invalid options or
+// when a file cannot be written.
 RecordSummary Record(const Scene& scene, const RecordOptions& options);
 
 }  // namespace dynfly::sim
