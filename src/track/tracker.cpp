@@ -371,13 +371,17 @@ Status Tracker::Update(double t_s, const std::vector<Eigen::Vector3f>& dynamic_p
       weight = R_WS * weight_S.asDiagonal() * R_WS.transpose();
     }
     // A restart needs a velocity to deviate from: with one sample the prediction is just the
-    // last position, and a fast object would otherwise be restarted every frame.
+    // last position, and a fast object would otherwise be restarted every frame. The innovation
+    // is measured in the sample's information metric, so the center of a cluster cut by the
+    // view's border, which moves with what is visible, does not restart the fit along the axes
+    // it cannot tell (an object leaving the view would otherwise lose its velocity just then).
+    const Eigen::Vector3d innovation = center - predicted[i];
     if (reacquired[i] != 0) {
       hist.clear();
       sup.clear();
       quality.clear();
       tr.detections = 0;  // confirmed again like a new track: its first predictions lack a velocity
-    } else if (hist.size() >= 2 && (center - predicted[i]).norm() > options_.maneuver_threshold_m &&
+    } else if (hist.size() >= 2 && std::sqrt(innovation.dot(weight * innovation)) > options_.maneuver_threshold_m &&
                static_cast<int>(hist.size()) > options_.maneuver_keep) {
       hist.erase(hist.begin(), hist.end() - options_.maneuver_keep);
       sup.erase(sup.begin(), sup.end() - options_.maneuver_keep);

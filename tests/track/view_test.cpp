@@ -158,6 +158,38 @@ TEST(TrackerView, CompletionHoldsForATurnedAndRaisedCamera) {
   }
 }
 
+// A track whose next cluster is cut by the view's border so much that its center is off by
+// more than the maneuver threshold (here the camera turns away between two frames): the cut
+// center cannot tell the object's position along the cut axis, so the fit must not restart
+// (the track would leave the view predicted to stand still).
+TEST(TrackerView, ACutClusterDoesNotRestartTheFit) {
+  const double r = 0.4;
+  const Eigen::Vector3d v(0.0, 2.0, 0.0);
+  const Eigen::Vector3d p0(3.0, 1.0, 0.0);
+  TrackerOptions o;
+  o.min_full_views = 1000;  // no completion: the cut center stays where the visible sliver is
+  Tracker tracker(o);
+  SensorView view = Camera();
+  for (int k = 0; k < 8; ++k) {
+    const double t = k * kDt;
+    ASSERT_TRUE(tracker.Update(t, SeenSphere(p0 + v * t, r, view), &kOrigin, &view).ok());
+  }
+  ASSERT_EQ(tracker.ConfirmedTracks().size(), 1u);
+  const double vy_before = tracker.ConfirmedTracks()[0].v_W.y();
+  ASSERT_NEAR(vy_before, 2.0, 0.2);
+  // The camera turns 22 degrees to the right: only a sliver of the ball stays in view.
+  const double t = 8 * kDt;
+  const Eigen::Vector3d c = p0 + v * t;
+  view.T_WS = Pose(Eigen::Quaterniond(Eigen::AngleAxisd(-22.0 * kDeg, Eigen::Vector3d::UnitZ())), kOrigin);
+  ASSERT_TRUE(tracker.Update(t, SeenSphere(c, r, view), &kOrigin, &view).ok());
+  ASSERT_EQ(tracker.detections().size(), 1u);
+  ASSERT_TRUE(tracker.detections()[0].truncated());
+  const double off = (tracker.detections()[0].box.center_W - c).norm();
+  ASSERT_GT(off, o.maneuver_threshold_m) << "the cut center is off by more than the maneuver threshold";
+  ASSERT_EQ(tracker.ConfirmedTracks().size(), 1u);
+  EXPECT_NEAR(tracker.ConfirmedTracks()[0].v_W.y(), 2.0, 0.5) << "the track kept its velocity";
+}
+
 TEST(TrackerView, ATrackLostOutOfViewIsReacquiredNearItsLastMeasurement) {
   const SensorView view = Camera();
   const double r = 0.3;
