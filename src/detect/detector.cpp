@@ -201,7 +201,8 @@ struct MovingPointDetector::Impl {
   // Per-frame scratch.
   std::vector<Eigen::Vector3f> p_W;
   std::vector<std::uint8_t> valid;
-  std::vector<std::uint8_t> seen_static;  // per point: its newest-image pixel holds a static point at its range
+  std::vector<std::int32_t> newest_pixel;  // per point: its pixel in the newest depth image (-1: none)
+  std::vector<float> newest_range;         // and its range there
 
   std::size_t ImageCount() const { return images.size(); }
   const DepthImage* Image(int age) const {  // age 0: newest
@@ -227,6 +228,9 @@ DetectorOptions DetectorOptions::Preset(const std::string& name) {
   DetectorOptions o;
   if (name == "mid360") {
     o.free_space_range_m = 40.0;  // the simulated Mid-360's range (scene forest_dynamic)
+    // Measured on flown forest_dynamic recordings (docs/detect.md): with the seen-static check,
+    // growth adds tree and ground points more often than missed object points.
+    o.grow = false;
     return o;
   }
   if (name == "depth_camera") {
@@ -394,10 +398,8 @@ bool ConsistentWithStatic(const ImageGeometry& geo, const DepthImage& img, const
   return match(px.row * geo.width + px.col) || geo.ForWindow(px.col, px.row, hw, vw, match);
 }
 
-// The pixel of `img` holds a static point within tol of range px.range_m.
-bool SeenStatic(const ImageGeometry& geo, const DepthImage& img, const Pixel& px, float tol) {
-  const auto i = static_cast<std::size_t>(px.row * geo.width + px.col);
-  const float d = px.range_m;
+// Pixel i of `img` holds a static point within tol of range d.
+bool SeenStatic(const DepthImage& img, std::size_t i, float d, float tol) {
   if (img.static_min[i] > d + tol || img.static_max[i] < d - tol) return false;
   for (std::int32_t k = img.head[i]; k >= 0; k = img.points[static_cast<std::size_t>(k)].next) {
     const StoredPoint& q = img.points[static_cast<std::size_t>(k)];
@@ -566,7 +568,8 @@ std::size_t MovingPointDetector::MemoryBytes() const {
   for (const DepthImage& img : impl_->images) bytes += img.Bytes();
   for (const PendingFrame& f : impl_->pending) bytes += f.points.capacity() * sizeof(PendingPoint);
   for (const PendingFrame& f : impl_->spare) bytes += f.points.capacity() * sizeof(PendingPoint);
-  bytes += impl_->p_W.capacity() * sizeof(Eigen::Vector3f) + impl_->valid.capacity() + impl_->seen_static.capacity();
+  bytes += impl_->p_W.capacity() * sizeof(Eigen::Vector3f) + impl_->valid.capacity() +
+           impl_->newest_pixel.capacity() * sizeof(std::int32_t) + impl_->newest_range.capacity() * sizeof(float);
   bytes += impl_->frame_out.MemoryBytes() + impl_->geo.in_view.capacity();
   return bytes;
 }
@@ -656,8 +659,8 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
   // 2. The three tests, against the images as they were before this frame.
   m.p_W.resize(n);
   m.valid.assign(n, 0);
-  m.seen_static.assign(n, 0);
-  const float seen_tol = static_cast<float>(options_.seen_static_tol_m);
+  m.newest_pixel.assign(n, -1);
+  m.newest_range.resize(n);
   const Eigen::Matrix3f R_WS = T_WS.R().cast<float>();
   const Eigen::Vector3f t_WS = T_WS.p.cast<float>();
   const int n_img = static_cast<int>(m.images.size());
@@ -701,7 +704,10 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
     if (n_views > 0) {
       // Test 1, newest image first; stop once the votes are reached or out of reach.
       const Pixel newest_px = m.geo.Project(views[0].R_IS * p_S + views[0].t_IS);
-      if (newest_px.ok && seen_tol > 0.0F) m.seen_static[i] = SeenStatic(m.geo, *views[0].img, newest_px, seen_tol) ? 1 : 0;
+      if (newest_px.ok) {
+        m.newest_pixel[i] = newest_px.row * m.geo.width + newest_px.col;
+        m.newest_range[i] = newest_px.range_m;
+      }
       int votes = 0;
       for (int k = 0; k < n_views && votes + (n_views - k) >= thr1; ++k) {
         const View& v = views[k];
@@ -747,7 +753,14 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
 
   // 3. Frame-out: whole objects from the event points.
   if (options_.frame_out) {
-    m.frame_out.Run(m.p_W, m.valid, m.seen_static, labels.point_out, serial, labels.frame_out, stats_);
+    // Asked only for the points near a cluster.
+    const float seen_tol = static_cast<float>(options_.seen_static_tol_m);
+    const DepthImage* newest = n_views > 0 ? views[0].img : nullptr;
+    const auto seen_static = [&](std::size_t i) {
+      const std::int32_t px = m.newest_pixel[i];
+      return seen_tol > 0.0F && px >= 0 && SeenStatic(*newest, static_cast<std::size_t>(px), m.newest_range[i], seen_tol);
+    };
+    m.frame_out.Run(m.p_W, m.valid, seen_static, labels.point_out, serial, labels.frame_out, stats_);
   } else {
     labels.frame_out = labels.point_out;
   }

@@ -104,13 +104,13 @@ std::size_t FrameOut::MemoryBytes() const {
         lv_fill_.capacity() + lv_points_.capacity() + lv_part_.capacity() + lv_seen_.capacity() + queue_.capacity() + ground_.capacity() +
         keep_.capacity()) *
        sizeof(int);
-  b += comps_.capacity() * sizeof(Component) + lv_event_.capacity() + lv_member_.capacity() + point_member_.capacity();
+  b += comps_.capacity() * sizeof(Component) + lv_event_.capacity() + lv_member_.capacity() + point_member_.capacity() + point_seen_.capacity();
   for (const auto& c : candidates_) b += c.capacity() * sizeof(int);
   return b;
 }
 
 void FrameOut::Run(const std::vector<Eigen::Vector3f>& p_W, const std::vector<std::uint8_t>& valid,
-                   const std::vector<std::uint8_t>& seen_static, const std::vector<PointLabel>& point_out, std::uint32_t serial, std::vector<PointLabel>& labels_out,
+                   const std::function<bool(std::size_t)>& seen_static, const std::vector<PointLabel>& point_out, std::uint32_t serial, std::vector<PointLabel>& labels_out,
                    DetectorStats& stats) {
   const std::size_t n = p_W.size();
   labels_out.assign(n, PointLabel::kStatic);
@@ -283,7 +283,7 @@ bool FrameOut::GroundLike(int v, const std::vector<Eigen::Vector3f>& p_W, bool h
 }
 
 void FrameOut::ProcessCluster(const Component& comp, const std::vector<int>& cand,
-                              const std::vector<Eigen::Vector3f>& p_W, const std::vector<std::uint8_t>& seen_static,
+                              const std::vector<Eigen::Vector3f>& p_W, const std::function<bool(std::size_t)>& seen_static,
                               const std::vector<PointLabel>& point_out, std::uint64_t seed, std::vector<PointLabel>& labels_out, DetectorStats& stats) {
   // Local voxels of the candidates, their points in CSR order.
   local_.Clear(cand.size());
@@ -311,18 +311,18 @@ void FrameOut::ProcessCluster(const Component& comp, const std::vector<int>& can
     lv_points_[static_cast<std::size_t>(lv_fill_[static_cast<std::size_t>(voxel_of_cand[k])]++)] = cand[k];
   }
   // A point stays static if it is no event and its surface was seen static before.
-  const auto known_static = [&](int i) {
-    const auto u = static_cast<std::size_t>(i);
-    return seen_static[u] != 0 && point_out[u] != PointLabel::kDynamic;
-  };
   lv_event_.assign(nv, 0);
   lv_member_.assign(nv, 0);
   lv_seen_.assign(nv, 0);
+  point_seen_.resize(cand.size());
   for (std::size_t v = 0; v < nv; ++v) {
     lv_event_[v] = ev_hash_.Find(KeyOf(lv_coord_[v])) >= 0 ? 1 : 0;
     lv_member_[v] = (lv_event_[v] != 0 || Inside(lv_coord_[v], comp.lo, comp.hi)) ? 1 : 0;
     for (int k = lv_first_[v]; k < lv_first_[v] + lv_count_[v]; ++k) {
-      lv_seen_[v] += known_static(lv_points_[static_cast<std::size_t>(k)]) ? 1 : 0;
+      const auto u = static_cast<std::size_t>(lv_points_[static_cast<std::size_t>(k)]);
+      const bool known = point_out[u] != PointLabel::kDynamic && seen_static(u);
+      point_seen_[static_cast<std::size_t>(k)] = known ? 1 : 0;
+      lv_seen_[v] += known ? 1 : 0;
     }
   }
   // Box fill at point level: a point of a box voxel belongs to the object if it lies in the
@@ -372,7 +372,7 @@ void FrameOut::ProcessCluster(const Component& comp, const std::vector<int>& can
       const Eigen::Vector3f& p = p_W[static_cast<std::size_t>(i)];
       const bool on_ground = has_plane && std::fabs(plane.head<3>().dot(p) + plane.w()) <= gd;
       const bool in = grown || in_box(p);
-      point_member_[static_cast<std::size_t>(k)] = (in && !on_ground && !known_static(i)) ? 1 : 0;
+      point_member_[static_cast<std::size_t>(k)] = (in && !on_ground && point_seen_[static_cast<std::size_t>(k)] == 0) ? 1 : 0;
       members += point_member_[static_cast<std::size_t>(k)];
     }
     if (members == 0) lv_member_[v] = 0;

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 #include "dynfly/detect/detector.hpp"
@@ -42,7 +43,7 @@ class FrameOut {
   // before (never filled or grown into unless they are events). labels_out: static for every
   // point but those of kept clusters.
   void Run(const std::vector<Eigen::Vector3f>& p_W, const std::vector<std::uint8_t>& valid,
-           const std::vector<std::uint8_t>& seen_static, const std::vector<PointLabel>& point_out, std::uint32_t serial, std::vector<PointLabel>& labels_out,
+           const std::function<bool(std::size_t)>& seen_static, const std::vector<PointLabel>& point_out, std::uint32_t serial, std::vector<PointLabel>& labels_out,
            DetectorStats& stats);
   std::size_t MemoryBytes() const;
 
@@ -56,7 +57,7 @@ class FrameOut {
   Eigen::Vector3i VoxelOf(const Eigen::Vector3f& p) const;
   int FindRoot(int v);
   void ProcessCluster(const Component& comp, const std::vector<int>& candidates,
-                      const std::vector<Eigen::Vector3f>& p_W, const std::vector<std::uint8_t>& seen_static,
+                      const std::vector<Eigen::Vector3f>& p_W, const std::function<bool(std::size_t)>& seen_static,
                       const std::vector<PointLabel>& point_out, std::uint64_t seed, std::vector<PointLabel>& labels_out, DetectorStats& stats);
   bool FitGround(const std::vector<Eigen::Vector3f>& p_W, std::uint64_t seed, Eigen::Vector4f& plane);
   bool GroundLike(int voxel, const std::vector<Eigen::Vector3f>& p_W, bool has_plane,
@@ -82,7 +83,7 @@ class FrameOut {
   std::vector<int> lv_count_, lv_first_, lv_fill_, lv_points_, lv_part_, lv_seen_;
   std::vector<std::uint8_t> lv_event_, lv_member_;
   std::vector<int> queue_, ground_, keep_;
-  std::vector<std::uint8_t> point_member_;
+  std::vector<std::uint8_t> point_member_, point_seen_;  // per candidate (CSR order)
 };
 
 }  // namespace dynfly::detect
