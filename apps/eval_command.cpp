@@ -118,8 +118,10 @@ void RunEvalDetect(const EvalDetectArgs& args) {
   if (r.objects_detected == 0) {
     std::printf("  detection delay   none: no object was detected\n");
   } else {
-    std::printf("  detection delay   mean %.3f s (%.2f frames), max %.3f s from the first returned point (%zu detected objects)\n",
-                r.detection_delay_s, r.detection_delay_frames, r.detection_delay_max_s, r.objects_detected);
+    std::printf(
+        "  detection delay   mean %.3f s (%.2f frames), max %.3f s from the first returned point (%zu detected "
+        "objects)\n",
+        r.detection_delay_s, r.detection_delay_frames, r.detection_delay_max_s, r.objects_detected);
     std::printf("                    mean %.3f s (%.2f frames) from the first frame with %d returns\n",
                 r.detection_delay_visible_s, r.detection_delay_visible_frames, args.options.visible_points);
   }

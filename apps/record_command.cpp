@@ -45,7 +45,8 @@ void RunRecord(const RecordArgs& args) {
               s.sim_wall_s > 0.0 ? 1e-6 * static_cast<double>(s.rays) / s.sim_wall_s : 0.0);
   std::printf("  simulation         %.3f s wall, %.1f x faster than real time\n", s.sim_wall_s, ratio);
   std::printf("  total with writing %.3f s wall\n", s.wall_s);
-  std::printf("  %-18s %s: %s\n", args.path == "flown" ? "flown path" : "straight line", sim::OutcomeName(s.status.outcome), s.status.reason.c_str());
+  std::printf("  %-18s %s: %s\n", args.path == "flown" ? "flown path" : "straight line",
+              sim::OutcomeName(s.status.outcome), s.status.reason.c_str());
   std::printf("  min clearance      static %.2f m, moving %.2f m\n", s.status.min_static_clearance_m,
               s.status.min_moving_clearance_m);
 }
@@ -54,20 +55,25 @@ void RunRecord(const RecordArgs& args) {
 
 void AddSceneCommands(CLI::App& app) {
   auto args = std::make_shared<RecordArgs>();
-  CLI::App* rec = app.add_subcommand("record", "Fly the straight start-to-goal line, or a closed-loop flight, kinematically "
-                                               "and write the sensor stream as a SemanticKITTI-style sequence "
-                                               "(docs/recording.md)");
+  CLI::App* rec = app.add_subcommand("record",
+                                     "Fly the straight start-to-goal line, or a closed-loop flight, kinematically "
+                                     "and write the sensor stream as a SemanticKITTI-style sequence "
+                                     "(docs/recording.md)");
   rec->add_option("scene", args->scene, "Scene file or built-in scene name")->capture_default_str();
   rec->add_option("--out", args->options.out_dir, "Output folder")->required();
   rec->add_option("--seed", args->options.seed, "Trial seed (world draws, phases, noise)")->capture_default_str();
   rec->add_option("--duration", args->options.duration_s, "Seconds to record; 0: until the goal (capped by the time limit)")
       ->capture_default_str()->check(CLI::NonNegativeNumber);
-  rec->add_option("--speed", args->options.speed_mps, "Flight speed [m/s] of the straight line; 0: the scene's reference_speed_mps")
-      ->capture_default_str()->check(CLI::NonNegativeNumber);
-  rec->add_option("--path", args->path,
-                  "straight: the start-to-goal line at --speed (may run through obstacles); flown: the flight of a "
-                  "closed-loop trial with the dynipc-oracle planner and the same seed (collision-free where it succeeds)")
-      ->capture_default_str()->check(CLI::IsMember({"straight", "flown"}));
+  rec->add_option("--speed", args->options.speed_mps,
+                  "Flight speed [m/s] of the straight line; 0: the scene's reference_speed_mps")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
+  rec->add_option(
+         "--path", args->path,
+         "straight: the start-to-goal line at --speed (may run through obstacles); flown: the flight of a "
+         "closed-loop trial with the dynipc-oracle planner and the same seed (collision-free where it succeeds)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"straight", "flown"}));
   rec->callback([args] { RunRecord(*args); });
 
   CLI::App* list = app.add_subcommand("scenes", "List the built-in scenes");

@@ -753,12 +753,18 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
 
   // 3. Frame-out: whole objects from the event points.
   if (options_.frame_out) {
-    // Asked only for the points near a cluster.
-    const float seen_tol = static_cast<float>(options_.seen_static_tol_m);
-    const DepthImage* newest = n_views > 0 ? views[0].img : nullptr;
-    const auto seen_static = [&](std::size_t i) {
-      const std::int32_t px = m.newest_pixel[i];
-      return seen_tol > 0.0F && px >= 0 && SeenStatic(*newest, static_cast<std::size_t>(px), m.newest_range[i], seen_tol);
+    // Asked only for the points near a cluster; the callback holds one pointer (no
+    // allocation in std::function).
+    struct SeenCheck {
+      const std::int32_t* pixel;
+      const float* range;
+      const DepthImage* newest;
+      float tol;
+    } check{m.newest_pixel.data(), m.newest_range.data(), n_views > 0 ? views[0].img : nullptr,
+            static_cast<float>(options_.seen_static_tol_m)};
+    const auto seen_static = [c = &check](std::size_t i) {
+      const std::int32_t px = c->pixel[i];
+      return c->tol > 0.0F && px >= 0 && SeenStatic(*c->newest, static_cast<std::size_t>(px), c->range[i], c->tol);
     };
     m.frame_out.Run(m.p_W, m.valid, seen_static, labels.point_out, serial, labels.frame_out, stats_);
   } else {

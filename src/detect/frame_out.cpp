@@ -101,17 +101,18 @@ std::size_t FrameOut::MemoryBytes() const {
   std::size_t b = ev_hash_.MemoryBytes() + local_.MemoryBytes();
   b += (ev_coord_.capacity() + vox_of_.capacity() + lv_coord_.capacity()) * sizeof(Eigen::Vector3i);
   b += (parent_.capacity() + comp_of_root_.capacity() + lv_count_.capacity() + lv_first_.capacity() +
-        lv_fill_.capacity() + lv_points_.capacity() + lv_part_.capacity() + lv_seen_.capacity() + queue_.capacity() + ground_.capacity() +
-        keep_.capacity()) *
+        lv_fill_.capacity() + lv_points_.capacity() + lv_part_.capacity() + lv_seen_.capacity() + queue_.capacity() +
+        ground_.capacity() + keep_.capacity()) *
        sizeof(int);
-  b += comps_.capacity() * sizeof(Component) + lv_event_.capacity() + lv_member_.capacity() + point_member_.capacity() + point_seen_.capacity();
+  b += comps_.capacity() * sizeof(Component) + lv_event_.capacity() + lv_member_.capacity() + point_member_.capacity() +
+       point_seen_.capacity();
   for (const auto& c : candidates_) b += c.capacity() * sizeof(int);
   return b;
 }
 
 void FrameOut::Run(const std::vector<Eigen::Vector3f>& p_W, const std::vector<std::uint8_t>& valid,
-                   const std::function<bool(std::size_t)>& seen_static, const std::vector<PointLabel>& point_out, std::uint32_t serial, std::vector<PointLabel>& labels_out,
-                   DetectorStats& stats) {
+                   const std::function<bool(std::size_t)>& seen_static, const std::vector<PointLabel>& point_out,
+                   std::uint32_t serial, std::vector<PointLabel>& labels_out, DetectorStats& stats) {
   const std::size_t n = p_W.size();
   labels_out.assign(n, PointLabel::kStatic);
   const auto event = [&](std::size_t i) { return point_out[i] == PointLabel::kDynamic; };
@@ -195,7 +196,8 @@ void FrameOut::Run(const std::vector<Eigen::Vector3f>& p_W, const std::vector<st
     }
   }
   for (std::size_t c = 0; c < kept; ++c) {
-    ProcessCluster(comps_[c], candidates_[c], p_W, seen_static, point_out, Mix((std::uint64_t{serial} << 20) ^ c), labels_out, stats);
+    ProcessCluster(comps_[c], candidates_[c], p_W, seen_static, point_out, Mix((std::uint64_t{serial} << 20) ^ c),
+                   labels_out, stats);
   }
 }
 
@@ -283,8 +285,10 @@ bool FrameOut::GroundLike(int v, const std::vector<Eigen::Vector3f>& p_W, bool h
 }
 
 void FrameOut::ProcessCluster(const Component& comp, const std::vector<int>& cand,
-                              const std::vector<Eigen::Vector3f>& p_W, const std::function<bool(std::size_t)>& seen_static,
-                              const std::vector<PointLabel>& point_out, std::uint64_t seed, std::vector<PointLabel>& labels_out, DetectorStats& stats) {
+                              const std::vector<Eigen::Vector3f>& p_W,
+                              const std::function<bool(std::size_t)>& seen_static,
+                              const std::vector<PointLabel>& point_out, std::uint64_t seed,
+                              std::vector<PointLabel>& labels_out, DetectorStats& stats) {
   // Local voxels of the candidates, their points in CSR order.
   local_.Clear(cand.size());
   lv_coord_.clear();
@@ -350,10 +354,11 @@ void FrameOut::ProcessCluster(const Component& comp, const std::vector<int>& can
     const Eigen::Vector3i x = lv_coord_[static_cast<std::size_t>(queue_[head])];
     for (const Eigen::Vector3i& off : ring1_) {
       const int w = local_.Find(KeyOf(x + off));
+      if (w < 0) continue;
       const auto uw = static_cast<std::size_t>(w);
-      if (w < 0 || lv_member_[uw] != 0 || lv_count_[uw] <= 2 || 2 * lv_seen_[uw] > lv_count_[uw]) continue;
+      if (lv_member_[uw] != 0 || lv_count_[uw] <= 2 || 2 * lv_seen_[uw] > lv_count_[uw]) continue;
       if (GroundLike(w, p_W, has_plane, plane)) continue;
-      lv_member_[static_cast<std::size_t>(w)] = 2;  // grown: all its points belong
+      lv_member_[static_cast<std::size_t>(w)] = 2;  // grown: its points belong (but those seen static)
       queue_.push_back(w);
     }
   }
@@ -372,7 +377,8 @@ void FrameOut::ProcessCluster(const Component& comp, const std::vector<int>& can
       const Eigen::Vector3f& p = p_W[static_cast<std::size_t>(i)];
       const bool on_ground = has_plane && std::fabs(plane.head<3>().dot(p) + plane.w()) <= gd;
       const bool in = grown || in_box(p);
-      point_member_[static_cast<std::size_t>(k)] = (in && !on_ground && point_seen_[static_cast<std::size_t>(k)] == 0) ? 1 : 0;
+      point_member_[static_cast<std::size_t>(k)] =
+          (in && !on_ground && point_seen_[static_cast<std::size_t>(k)] == 0) ? 1 : 0;
       members += point_member_[static_cast<std::size_t>(k)];
     }
     if (members == 0) lv_member_[v] = 0;

@@ -43,8 +43,8 @@ class FrameOut {
   // before (never filled or grown into unless they are events). labels_out: static for every
   // point but those of kept clusters.
   void Run(const std::vector<Eigen::Vector3f>& p_W, const std::vector<std::uint8_t>& valid,
-           const std::function<bool(std::size_t)>& seen_static, const std::vector<PointLabel>& point_out, std::uint32_t serial, std::vector<PointLabel>& labels_out,
-           DetectorStats& stats);
+           const std::function<bool(std::size_t)>& seen_static, const std::vector<PointLabel>& point_out,
+           std::uint32_t serial, std::vector<PointLabel>& labels_out, DetectorStats& stats);
   std::size_t MemoryBytes() const;
 
  private:
@@ -58,7 +58,8 @@ class FrameOut {
   int FindRoot(int v);
   void ProcessCluster(const Component& comp, const std::vector<int>& candidates,
                       const std::vector<Eigen::Vector3f>& p_W, const std::function<bool(std::size_t)>& seen_static,
-                      const std::vector<PointLabel>& point_out, std::uint64_t seed, std::vector<PointLabel>& labels_out, DetectorStats& stats);
+                      const std::vector<PointLabel>& point_out, std::uint64_t seed, std::vector<PointLabel>& labels_out,
+                      DetectorStats& stats);
   bool FitGround(const std::vector<Eigen::Vector3f>& p_W, std::uint64_t seed, Eigen::Vector4f& plane);
   bool GroundLike(int voxel, const std::vector<Eigen::Vector3f>& p_W, bool has_plane,
                   const Eigen::Vector4f& plane) const;

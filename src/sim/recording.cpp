@@ -32,7 +32,12 @@ File Open(const fs::path& path, const char* mode) {
 
 Status RecordOptions::Validate() const {
   if (out_dir.empty()) return Status::Invalid("out_dir must not be empty");
-  if (!flown.empty() && speed_mps > 0.0) return Status::Invalid("speed_mps applies to the straight line, not to a flown path");
+  if (!flown.empty() && speed_mps > 0.0)
+    return Status::Invalid("speed_mps applies to the straight line, not to a flown path");
+  if (!flown.empty() && !(flown.back().t_s > 0.0)) {
+    return Status::Invalid("the flown path must end after t = 0, its last sample is at " +
+                           FormatFieldValue(flown.back().t_s) + " s");
+  }
   return check::First({check::NonNegative("duration_s", duration_s), check::NonNegative("speed_mps", speed_mps)});
 }
 
@@ -45,6 +50,10 @@ RecordSummary Record(const Scene& scene, const RecordOptions& options) {
   const double flight_s = flown ? options.flown.back().t_s : length / speed;
   const double duration = options.duration_s > 0.0 ? options.duration_s : std::min(flight_s, scene.time_limit_s);
 
+  // Built (and its samples checked) before anything is written.
+  const auto trajectory =
+      flown ? SampledTrajectory(options.flown) : StraightLineTrajectory(scene.start_W, scene.goal_W, speed);
+
   const fs::path dir(options.out_dir);
   std::error_code ec;
   fs::create_directories(dir / "velodyne", ec);
@@ -53,8 +62,6 @@ RecordSummary Record(const Scene& scene, const RecordOptions& options) {
 
   Simulator sim(scene, options.seed);
   OdometrySource odometry(scene.odometry, Scene::StreamSeed(options.seed, 3));
-  const auto trajectory =
-      flown ? SampledTrajectory(options.flown) : StraightLineTrajectory(scene.start_W, scene.goal_W, speed);
 
   File poses = Open(dir / "poses.txt", "w");
   File poses_true = Open(dir / "poses_true.txt", "w");

@@ -159,21 +159,29 @@ Simulator::KinematicTrajectory SampledTrajectory(std::vector<VehicleState> sampl
     }
   }
   return [samples = std::move(samples)](double t_s) {
-    const auto after = std::upper_bound(samples.begin(), samples.end(), t_s,
-                                        [](double t, const VehicleState& s) { return t < s.t_s; });
     VehicleState s;
-    if (after == samples.begin()) {
-      s = samples.front();
-    } else if (after == samples.end()) {
-      s = samples.back();
-      s.v_WB_W.setZero();  // hovering where the flight ended
+    const auto at_rest = [&s](const VehicleState& held) {
+      s = held;  // hovering where the flight starts or ends
+      s.v_WB_W.setZero();
       s.w_WB_B.setZero();
       s.a_WB_W.setZero();
+    };
+    if (!(t_s >= samples.front().t_s)) {  // before the flight (or a NaN time)
+      at_rest(samples.front());
+    } else if (t_s >= samples.back().t_s) {
+      if (t_s == samples.back().t_s) {
+        s = samples.back();
+      } else {
+        at_rest(samples.back());
+      }
     } else {
+      // front <= t < back: the first sample after t is neither the first nor past the end.
+      const auto after = std::upper_bound(samples.begin(), samples.end(), t_s,
+                                          [](double t, const VehicleState& x) { return t < x.t_s; });
       const VehicleState& a = *(after - 1);
       const VehicleState& b = *after;
       const double u = (t_s - a.t_s) / (b.t_s - a.t_s);
-      s.T_WB = Pose(a.T_WB.q.slerp(u, b.T_WB.q).normalized(), a.T_WB.p + u * (b.T_WB.p - a.T_WB.p));
+      s.T_WB = Interpolate(a.T_WB, b.T_WB, u);
       s.v_WB_W = a.v_WB_W + u * (b.v_WB_W - a.v_WB_W);
       s.w_WB_B = a.w_WB_B + u * (b.w_WB_B - a.w_WB_B);
       s.a_WB_W = a.a_WB_W + u * (b.a_WB_W - a.a_WB_W);

@@ -107,7 +107,8 @@ VehicleState StateAt(double t_s, const Eigen::Vector3d& p_W, double yaw_rad,
 }
 
 TEST(SampledTrajectory, InterpolatesBetweenSamplesAndHoldsOutside) {
-  const auto traj = SampledTrajectory({StateAt(1.0, {0, 0, 1}, 0.0, {2, 0, 0}), StateAt(2.0, {2, 0, 1}, M_PI / 2, {0, 2, 0})});
+  const auto traj =
+      SampledTrajectory({StateAt(1.0, {0, 0, 1}, 0.0, {2, 0, 0}), StateAt(2.0, {2, 0, 1}, M_PI / 2, {0, 2, 0})});
   const VehicleState mid = traj(1.25);
   EXPECT_DOUBLE_EQ(mid.t_s, 1.25);
   EXPECT_NEAR((mid.T_WB.p - Eigen::Vector3d(0.5, 0, 1)).norm(), 0.0, 1e-12);
@@ -116,10 +117,27 @@ TEST(SampledTrajectory, InterpolatesBetweenSamplesAndHoldsOutside) {
   EXPECT_NEAR(std::atan2(x.y(), x.x()), M_PI / 8, 1e-9);  // slerp: a quarter of the way to 90 degrees
   const VehicleState before = traj(0.0);
   EXPECT_NEAR((before.T_WB.p - Eigen::Vector3d(0, 0, 1)).norm(), 0.0, 1e-12);
+  EXPECT_EQ(before.v_WB_W, Eigen::Vector3d::Zero()) << "resting where the flight starts";
+  // On a sample: that sample, rates included.
+  EXPECT_NEAR((traj(1.0).v_WB_W - Eigen::Vector3d(2, 0, 0)).norm(), 0.0, 1e-12);
+  EXPECT_NEAR((traj(2.0).v_WB_W - Eigen::Vector3d(0, 2, 0)).norm(), 0.0, 1e-12);
+  EXPECT_NEAR((traj(2.0).T_WB.p - Eigen::Vector3d(2, 0, 1)).norm(), 0.0, 1e-12);
   const VehicleState after = traj(5.0);
   EXPECT_NEAR((after.T_WB.p - Eigen::Vector3d(2, 0, 1)).norm(), 0.0, 1e-12);
   EXPECT_EQ(after.v_WB_W, Eigen::Vector3d::Zero()) << "hovering where the flight ended";
   EXPECT_DOUBLE_EQ(after.t_s, 5.0);
+}
+
+TEST(SampledTrajectory, TheSignOfAQuaternionDoesNotMatter) {
+  // The same attitudes, the second written as -q: slerp takes the shorter arc either way.
+  VehicleState a = StateAt(0.0, {0, 0, 1}, 0.0), b = StateAt(1.0, {0, 0, 1}, M_PI / 2);
+  VehicleState b_neg = b;
+  b_neg.T_WB.q.coeffs() = -b.T_WB.q.coeffs();
+  const Eigen::Matrix3d R = SampledTrajectory({a, b})(0.5).T_WB.R();
+  const Eigen::Matrix3d R_neg = SampledTrajectory({a, b_neg})(0.5).T_WB.R();
+  EXPECT_NEAR((R - R_neg).norm(), 0.0, 1e-12);
+  const Eigen::Vector3d x = R_neg * Eigen::Vector3d::UnitX();
+  EXPECT_NEAR(std::atan2(x.y(), x.x()), M_PI / 4, 1e-9);
 }
 
 TEST(SampledTrajectory, RefusesEmptyUnorderedOrNonFiniteSamples) {
@@ -263,6 +281,14 @@ TEST(Recording, AFlownPathIsFollowedAndReported) {
   // A flown path keeps its own speeds.
   o.speed_mps = 2.0;
   EXPECT_THROW(Record(scene, o), Error);
+  // Bad samples or a path that ends at t <= 0 are refused before anything is written.
+  fs::remove_all(root);
+  o.speed_mps = 0.0;
+  o.flown = {StateAt(0.0, {0, 0, 2}, 0.0)};
+  EXPECT_THROW(Record(scene, o), Error);
+  o.flown = {StateAt(0.0, {0, 0, 2}, 0.0), StateAt(0.5, {NAN, 0, 2}, 0.0)};
+  EXPECT_THROW(Record(scene, o), Error);
+  EXPECT_FALSE(fs::exists(root));
   fs::remove_all(root);
 }
 

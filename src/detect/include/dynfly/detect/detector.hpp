@@ -42,10 +42,12 @@
 // least three long in the third), are dropped. Each component takes every frame point inside
 // its bounding box; a ground plane is fitted (RANSAC, deterministic) to the points of the
 // box's non-event voxels (normal within ground_max_tilt_deg of up, inliers within
-// ground_dist_m); the component grows into neighbouring voxels of the box grown by one voxel
-// that hold more than 2 points and are not ground-like; points within ground_dist_m of the
-// plane return to static; only the largest connected part is kept; it is dropped unless
-// event points / its points >= trust_ratio.
+// ground_dist_m); the component grows (if grow) into neighbouring voxels of the box grown by
+// one voxel that hold more than 2 points, are not ground-like and do not have most of their
+// points seen static; points within ground_dist_m of the plane, and non-event points seen
+// static (their pixel in the newest depth image holds a static point within
+// seen_static_tol_m of their range), return to static; only the largest connected part is
+// kept; it is dropped unless event points / its points >= trust_ratio.
 //
 // Cost per frame of n points: O(n * max_depth_images) projections and O(1) pixel reads for
 // the tests (windowed searches only for the few candidates that pass the cheap checks), O(n)
@@ -133,8 +135,7 @@ struct DetectorOptions {
   int cluster_min_voxels = 3;          // smaller components are noise; our measurement
   double box_margin_m = 0.05;          // box fill: margin around the event points' box; our choice
   bool grow = true;                    // region growth into neighbouring non-ground voxels; spec 20
-  double seen_static_tol_m = 0.1;      // a point whose pixel in the newest image holds a static point this close in range
-                                       // is not filled or grown into (the surface was there before); 0: off; our addition
+  double seen_static_tol_m = 0.1;      // points seen static this close in range are not filled; 0: off; ours
   double ground_dist_m = 0.1;          // spec 20: plane inlier distance
   double ground_max_tilt_deg = 30.0;   // spec 20: ground normal within this of world up
   int ground_ransac_iterations = 40;   // our choice
@@ -208,7 +209,8 @@ struct DetectorOptions {
     v("box_margin_m", s.box_margin_m, "m", "frame-out: margin of the box fill around the event points");
     v("grow", s.grow, "-", "frame-out: grow into neighbouring voxels that are not ground-like");
     v("seen_static_tol_m", s.seen_static_tol_m, "m",
-      "frame-out: a non-event point seen static this close in range in the newest image is neither filled nor grown into (0: off)");
+      "frame-out: a non-event point seen static this close in range in the newest image is neither filled nor grown "
+      "into (0: off)");
     v("ground_dist_m", s.ground_dist_m, "m", "frame-out: ground plane inlier distance");
     v("ground_max_tilt_deg", s.ground_max_tilt_deg, "deg", "frame-out: ground normal within this of up");
     v("ground_ransac_iterations", s.ground_ransac_iterations, "-", "frame-out: plane hypotheses per cluster");

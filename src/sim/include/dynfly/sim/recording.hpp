@@ -28,7 +28,7 @@ struct RecordOptions {
   // states of a flight already flown (a closed-loop trial's true trajectory), followed
   // kinematically with the same seed, so the world moves as it did in that flight.
   std::vector<VehicleState> flown;
-  std::string flown_by;     // who flew `flown` (e.g. "dynipc-oracle"), for sequence.json
+  std::string flown_by;  // who flew `flown` (e.g. "dynipc-oracle"), for sequence.json
   Status Validate() const;
 };
 

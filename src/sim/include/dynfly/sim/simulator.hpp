@@ -94,9 +94,9 @@ Simulator::KinematicTrajectory StraightLineTrajectory(const Eigen::Vector3d& sta
                                                       double speed_mps);
 
 // A flight given by its samples (e.g. Simulator::true_trajectory() of a closed-loop trial):
-// position, velocity, acceleration and body rates interpolated linearly, attitude by slerp,
-// the first / last sample held before / after. Throws dynfly::Error when the samples are
-// empty, not finite or their times are not increasing.
+// position, velocity, acceleration and body rates interpolated linearly, attitude by slerp;
+// before the first sample and after the last the vehicle rests there (zero rates). Throws
+// dynfly::Error when the samples are empty, not finite or their times are not increasing.
 Simulator::KinematicTrajectory SampledTrajectory(std::vector<VehicleState> samples);
 
 }  // namespace dynfly::sim

@@ -25,7 +25,10 @@
 // this recovers the true center.
 // A measurement farther than maneuver_threshold_m from the prediction (a reversal, a bounce)
 // restarts the fit from it (and maneuver_keep older centers), so a turn is forgotten in a
-// few frames; a track with a single sample has no velocity yet and is never restarted.
+// few frames; a track with a single sample has no velocity yet and is never restarted. The
+// distance is sqrt(e^T W e) with W the sample's weight matrix: a cut cluster (weight
+// truncated_weight on the axes it cannot tell, on all three when it was not completed)
+// needs a jump of maneuver_threshold_m / sqrt(truncated_weight) along those axes.
 // Cost per frame: O(n log n) clustering for n points, O((T + D)^3) assignment for T tracks
 // and D detections, O(window) fitting per track.
 #pragma once
