@@ -378,26 +378,6 @@ Status DetectorOptions::Validate() const {
 
 namespace {
 
-// Some static point of `img` within the angular window of (col, row) lies within tol of range d.
-bool ConsistentWithStatic(const ImageGeometry& geo, const DepthImage& img, const Pixel& px, float tol, float rad,
-                          float dis) {
-  const float half = std::max(dis / px.range_m, rad);
-  const int hw = geo.HalfWindow(half, geo.hres);
-  const int vw = geo.HalfWindow(half, geo.vres);
-  const float d = px.range_m;
-  const auto match = [&](int i) {
-    const auto ui = static_cast<std::size_t>(i);
-    if (img.static_min[ui] > d + tol || img.static_max[ui] < d - tol) return false;
-    for (std::int32_t k = img.head[ui]; k >= 0; k = img.points[static_cast<std::size_t>(k)].next) {
-      const StoredPoint& q = img.points[static_cast<std::size_t>(k)];
-      if (q.is_static != 0 && std::fabs(q.range_m - d) <= tol) return true;
-    }
-    return false;
-  };
-  // The point's own pixel first: a static point usually matches there.
-  return match(px.row * geo.width + px.col) || geo.ForWindow(px.col, px.row, hw, vw, match);
-}
-
 // Pixel i of `img` holds a static point within tol of range d.
 bool SeenStatic(const DepthImage& img, std::size_t i, float d, float tol) {
   if (img.static_min[i] > d + tol || img.static_max[i] < d - tol) return false;
@@ -406,6 +386,18 @@ bool SeenStatic(const DepthImage& img, std::size_t i, float d, float tol) {
     if (q.is_static != 0 && std::fabs(q.range_m - d) <= tol) return true;
   }
   return false;
+}
+
+// Some static point of `img` within the angular window of (col, row) lies within tol of range d.
+bool ConsistentWithStatic(const ImageGeometry& geo, const DepthImage& img, const Pixel& px, float tol, float rad,
+                          float dis) {
+  const float half = std::max(dis / px.range_m, rad);
+  const int hw = geo.HalfWindow(half, geo.hres);
+  const int vw = geo.HalfWindow(half, geo.vres);
+  const float d = px.range_m;
+  const auto match = [&](int i) { return SeenStatic(img, static_cast<std::size_t>(i), d, tol); };
+  // The point's own pixel first: a static point usually matches there.
+  return match(px.row * geo.width + px.col) || geo.ForWindow(px.col, px.row, hw, vw, match);
 }
 
 // q lies on a surface of its own frame, not at a depth edge: no same-frame neighbour differs in

@@ -358,7 +358,7 @@ void FrameOut::ProcessCluster(const Component& comp, const std::vector<int>& can
       const auto uw = static_cast<std::size_t>(w);
       if (lv_member_[uw] != 0 || lv_count_[uw] <= 2 || 2 * lv_seen_[uw] > lv_count_[uw]) continue;
       if (GroundLike(w, p_W, has_plane, plane)) continue;
-      lv_member_[static_cast<std::size_t>(w)] = 2;  // grown: its points belong (but those seen static)
+      lv_member_[uw] = 2;  // grown: its points belong (but those seen static)
       queue_.push_back(w);
     }
   }
