@@ -78,8 +78,11 @@ void StaticUpdateCamera(benchmark::State& state) {
 BENCHMARK(StaticUpdateCamera)->Arg(1)->Arg(0)->Unit(benchmark::kMillisecond);
 
 // Worst case: every ray ends in its own cell (random depths), so nothing is deduplicated.
-void StaticUpdate(benchmark::State& state) {
-  OccupancyMap map;
+void StaticUpdateWith(benchmark::State& state, bool simd_ray_walk) {
+  MapOptions options;
+  options.simd_ray_walk = simd_ray_walk;
+  OccupancyMap map(options);
+  if (simd_ray_walk && !map.simd_ray_walk()) state.SetLabel("no AVX-512 here: scalar walk");
   map.SetRobotPosition({0.05, 0.05, 3.05});
   const int rays = static_cast<int>(state.range(0));
   const auto frames = Frames(rays, 16);
@@ -96,7 +99,11 @@ void StaticUpdate(benchmark::State& state) {
   state.counters["cells_per_frame"] = static_cast<double>(visited) / static_cast<double>(state.iterations());
   state.counters["memory_MB"] = static_cast<double>(map.MemoryBytes()) / 1e6;
 }
+void StaticUpdate(benchmark::State& state) { StaticUpdateWith(state, true); }
 BENCHMARK(StaticUpdate)->Arg(5000)->Arg(10000)->Arg(20000)->Unit(benchmark::kMillisecond);
+// The same with the scalar walk (CPUs without AVX-512, or simd_ray_walk: false).
+void StaticUpdateScalarWalk(benchmark::State& state) { StaticUpdateWith(state, false); }
+BENCHMARK(StaticUpdateScalarWalk)->Arg(20000)->Unit(benchmark::kMillisecond);
 
 void DynamicUpdate(benchmark::State& state) {
   OccupancyMap map;

@@ -9,6 +9,7 @@
 #include <tuple>
 
 #include "dynfly/core/time.hpp"
+#include "ray_walk.hpp"
 
 namespace dynfly::map {
 namespace {
@@ -88,7 +89,25 @@ void Roots(double a, double b, double c, double* out, int& n) {
   }
 }
 
+// Grows v to at least n elements; never shrinks it, so that later batches do not pay for
+// value-initializing it again.
+template <class T>
+void GrowTo(std::vector<T>& v, std::size_t n) {
+  if (v.size() < n) v.resize(n);
+}
+
 }  // namespace
+
+namespace detail {
+bool HaveAvx512RayWalk() {
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+  __builtin_cpu_init();  // the map may be built by a static initializer, before libgcc's own
+  return kAvx512RayWalkBuilt && __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512cd");
+#else
+  return false;
+#endif
+}
+}  // namespace detail
 
 OccupancyMap::Intervals OccupancyMap::Band(double a, double b, double c, double lo, double hi, double H) {
   if (c == 0.0) {
@@ -212,8 +231,9 @@ OccupancyMap::OccupancyMap(const MapOptions& options) : options_(options) {
   occupied_.assign(cells, 0);
   inflation_.assign(cells, 0);
   dynamic_.assign(cells, 0);
-  touched_bits_.assign((cells + 63) / 64, 0);
-  hit_bits_.assign((cells + 63) / 64, 0);
+  touched_bits_.assign((cells + 31) / 32, 0);
+  hit_bits_.assign((cells + 31) / 32, 0);
+  simd_walk_ = options_.simd_ray_walk && detail::HaveAvx512RayWalk();
   end_bits_.assign((cells + 63) / 64, 0);
   end_cut_bits_.assign((cells + 63) / 64, 0);
   band_stamp_.assign(cells, 0);
@@ -250,8 +270,15 @@ void OccupancyMap::SetWindowMin(const Cell& c) {
 
 std::size_t OccupancyMap::MemoryBytes() const {
   return log_odds_.capacity() * sizeof(float) + occupied_.capacity() + inflation_.capacity() * sizeof(std::uint16_t) +
-         dynamic_.capacity() + (touched_bits_.capacity() + hit_bits_.capacity() + end_bits_.capacity() + end_cut_bits_.capacity()) * sizeof(std::uint64_t) +
-         (band_stamp_.capacity() + misses_.capacity() + ends_.capacity()) * sizeof(std::uint32_t) + marked_.capacity() * sizeof(Run);
+         dynamic_.capacity() + (touched_bits_.capacity() + hit_bits_.capacity()) * sizeof(std::uint32_t) +
+         (end_bits_.capacity() + end_cut_bits_.capacity()) * sizeof(std::uint64_t) +
+         (band_stamp_.capacity() + misses_.capacity() + ends_.capacity()) * sizeof(std::uint32_t) +
+         marked_.capacity() * sizeof(Run) +
+         (ray_end_[0].capacity() + ray_end_[1].capacity() + ray_end_[2].capacity() + sorted_end_[0].capacity() +
+          sorted_end_[1].capacity() + sorted_end_[2].capacity()) *
+             sizeof(float) +
+         (ray_total_.capacity() + sorted_total_.capacity()) * sizeof(std::int32_t) + ray_hit_.capacity() +
+         sorted_hit_.capacity() + sort_count_.capacity() * sizeof(std::size_t);
 }
 
 OccupancyMap::Cell OccupancyMap::CellOf(const Eigen::Vector3d& p_W) const {
@@ -425,48 +452,54 @@ Status OccupancyMap::InsertStaticPoints(const Eigen::Vector3d& origin_W, const s
   for (std::size_t i = 0; i < points_W.size(); ++i) {
     if (!points_W[i].allFinite()) return Status::Invalid("map: point " + std::to_string(i) + " is not finite");
   }
-  std::size_t n_listed = 0;  // misses_ is used as a raw buffer while rays are cast
   stats_.rays = points_W.size();
-  std::size_t visited = 0;
   const double inv_res = 1.0 / options_.resolution_m;
   const double range = options_.ray_range_m;
   // The walk runs in cell units relative to the window's first cell (computed in double), so
   // its precision does not depend on how far the window is from the world origin.
   const Eigen::Vector3d& base_W = base_W_;
-  const float ox = static_cast<float>((origin_W.x() - base_W.x()) * inv_res);
-  const float oy = static_cast<float>((origin_W.y() - base_W.y()) * inv_res);
-  const float oz = static_cast<float>((origin_W.z() - base_W.z()) * inv_res);
+  const float o[3] = {static_cast<float>((origin_W.x() - base_W.x()) * inv_res),
+                      static_cast<float>((origin_W.y() - base_W.y()) * inv_res),
+                      static_cast<float>((origin_W.z() - base_W.z()) * inv_res)};
   const int nx = n_.x();
   const int ny = n_.y();
   const int nz = n_.z();
   // A step is an increment, a bound check and three L1-resident table loads (SetWindowMin).
   const std::uint32_t* tab[3] = {axis_table_.data(), axis_table_.data() + nx, axis_table_.data() + nx + ny};
-  const float o[3] = {ox, oy, oz};
-  const int u0[3] = {FloorToInt(ox), FloorToInt(oy), FloorToInt(oz)};  // the origin's cell, window-relative
+  const int u0[3] = {FloorToInt(o[0]), FloorToInt(o[1]), FloorToInt(o[2])};  // the origin's cell, window-relative
   if (u0[0] < 0 || u0[0] >= nx || u0[1] < 0 || u0[1] >= ny || u0[2] < 0 || u0[2] >= nz) {
     return Status::Invalid("map: sensor origin " + FormatFieldValue(origin_W) + " is outside the window");
   }
-  const float inf = std::numeric_limits<float>::infinity();
-  // Bit sets (300 kB each for 2.4 M cells) stay in the L2 cache, where a byte per cell would
-  // not: the walk's scattered accesses are what an update costs.
-  std::uint64_t* touched = touched_bits_.data();
-  std::uint64_t* hit_bits = hit_bits_.data();
+  // 1. Every point to a ray: its end in window-relative cell units, cut to the range; with
+  // dedupe_end_cells only the first ray of each end cell.
+  // The per-ray arrays only grow (a resize value-initializes); they are written by index.
+  const std::size_t n_points = points_W.size();
+  for (auto& v : ray_end_) GrowTo(v, n_points);
+  GrowTo(ray_hit_, n_points);
+  GrowTo(ray_total_, n_points);
+  float* end_x = ray_end_[0].data();
+  float* end_y = ray_end_[1].data();
+  float* end_z = ray_end_[2].data();
+  std::uint8_t* ray_hit = ray_hit_.data();
+  std::int32_t* ray_total = ray_total_.data();
+  std::size_t n_rays = 0;
+  std::size_t steps_bound = 0;
+  int max_total = 0;
   for (const Eigen::Vector3f& pf : points_W) {
-    // The end point in window-relative cell units, cut to the range.
     const Eigen::Vector3d ray = pf.cast<double>() - origin_W;
     const double len = ray.norm();
     const bool hit = len <= range;
     const Eigen::Vector3d e_W = hit ? Eigen::Vector3d(pf.cast<double>()) : Eigen::Vector3d(origin_W + ray * (range / len));
     const float ex[3] = {static_cast<float>((e_W.x() - base_W.x()) * inv_res), static_cast<float>((e_W.y() - base_W.y()) * inv_res),
                          static_cast<float>((e_W.z() - base_W.z()) * inv_res)};
+    const int ec[3] = {FloorToInt(ex[0]), FloorToInt(ex[1]), FloorToInt(ex[2])};
     if (options_.dedupe_end_cells) {
       // One ray per end cell and batch: the others would cross nearly the same cells to the
       // same hit (ROG-Map filters its input the same way).
-      const unsigned ex_u = static_cast<unsigned>(FloorToInt(ex[0]));
-      const unsigned ey_u = static_cast<unsigned>(FloorToInt(ex[1]));
-      const unsigned ez_u = static_cast<unsigned>(FloorToInt(ex[2]));
-      if (ex_u < static_cast<unsigned>(nx) && ey_u < static_cast<unsigned>(ny) && ez_u < static_cast<unsigned>(nz)) {
-        const std::uint32_t le = tab[0][ex_u] + tab[1][ey_u] + tab[2][ez_u];
+      if (static_cast<unsigned>(ec[0]) < static_cast<unsigned>(nx) &&
+          static_cast<unsigned>(ec[1]) < static_cast<unsigned>(ny) &&
+          static_cast<unsigned>(ec[2]) < static_cast<unsigned>(nz)) {
+        const std::uint32_t le = tab[0][ec[0]] + tab[1][ec[1]] + tab[2][ec[2]];
         // Hit rays and cut rays are deduplicated apart, so that a cut ray never hides a hit.
         std::uint64_t& w = (hit ? end_bits_ : end_cut_bits_)[le >> 6];
         const std::uint64_t bit = std::uint64_t{1} << (le & 63);
@@ -475,6 +508,140 @@ Status OccupancyMap::InsertStaticPoints(const Eigen::Vector3d& origin_W, const s
         ends_.push_back(le);
       }
     }
+    const int total = std::abs(ec[0] - u0[0]) + std::abs(ec[1] - u0[1]) + std::abs(ec[2] - u0[2]);
+    end_x[n_rays] = ex[0];
+    end_y[n_rays] = ex[1];
+    end_z[n_rays] = ex[2];
+    ray_hit[n_rays] = hit ? 1 : 0;
+    ray_total[n_rays] = total;
+    ++n_rays;
+    steps_bound += static_cast<std::size_t>(total) + 1;
+    max_total = std::max(max_total, total);
+  }
+  for (std::uint32_t le : ends_) end_bits_[le >> 6] = end_cut_bits_[le >> 6] = 0;
+  ends_.clear();
+  // misses_ lists every touched cell once; it only grows (a resize value-initializes).
+  const std::size_t list_bound = std::min(steps_bound, log_odds_.size()) + 32;
+  if (misses_.size() < list_bound) misses_.resize(list_bound);
+  // 2. The walks.
+  const std::uint32_t li0 = tab[0][u0[0]] + tab[1][u0[1]] + tab[2][u0[2]];
+  std::size_t n_listed = 0;
+  std::size_t visited = 0;
+  if (simd_walk_ && n_rays > 0) {
+    // Sorted by length (a counting sort) into packets of 16, padded with rays that stay at the origin.
+    sort_count_.assign(static_cast<std::size_t>(max_total) + 2, 0);
+    for (std::size_t r = 0; r < n_rays; ++r) ++sort_count_[static_cast<std::size_t>(ray_total[r]) + 1];
+    for (std::size_t i = 1; i < sort_count_.size(); ++i) sort_count_[i] += sort_count_[i - 1];
+    const std::size_t padded = (n_rays + 15) / 16 * 16;
+    for (auto& v : sorted_end_) GrowTo(v, padded);
+    GrowTo(sorted_total_, padded);
+    GrowTo(sorted_hit_, padded);
+    std::size_t* at = sort_count_.data();
+    float* sx = sorted_end_[0].data();
+    float* sy = sorted_end_[1].data();
+    float* sz = sorted_end_[2].data();
+    std::int32_t* st = sorted_total_.data();
+    std::uint8_t* sh = sorted_hit_.data();
+    for (std::size_t r = 0; r < n_rays; ++r) {
+      const std::size_t i = at[ray_total[r]]++;
+      sx[i] = end_x[r];
+      sy[i] = end_y[r];
+      sz[i] = end_z[r];
+      st[i] = ray_total[r];
+      sh[i] = ray_hit[r];
+    }
+    for (std::size_t i = n_rays; i < padded; ++i) {  // rays that stay in the origin's cell
+      sx[i] = o[0];
+      sy[i] = o[1];
+      sz[i] = o[2];
+      st[i] = 0;
+      sh[i] = 0;
+    }
+    detail::RayPackets packets{};
+    for (int a = 0; a < 3; ++a) {
+      packets.end[a] = sorted_end_[a].data();
+      packets.origin[a] = o[a];
+      packets.origin_cell[a] = u0[a];
+      packets.size[a] = n_[a];
+      packets.wrap[a] = n_[a] - window_min_local_[a];
+    }
+    packets.stride[0] = ny * nz;
+    packets.stride[1] = nz;
+    packets.stride[2] = 1;
+    packets.total = sorted_total_.data();
+    packets.hit = sorted_hit_.data();
+    packets.count = n_rays;
+    packets.origin_local = li0;
+    detail::WalkOutput out{touched_bits_.data(), hit_bits_.data(), misses_.data(), 0, 0};
+    detail::WalkRayPacketsAvx512(packets, out);
+    n_listed = out.listed_count;
+    visited = out.visited;
+  } else {
+    n_listed = WalkScalar(o, u0, li0, n_rays);
+    visited = scalar_visited_;
+  }
+  stats_.cells_visited = visited;
+  stats_.cells_touched = n_listed;
+  // 3. Apply: every touched cell once, a hit winning over misses, and clear the bit sets.
+  stats_.cells_changed = 0;
+  std::uint32_t* touched = touched_bits_.data();
+  std::uint32_t* hit_bits = hit_bits_.data();
+  const auto apply = [&](std::uint32_t li, bool is_hit) {
+    const float lo = std::clamp(log_odds_[li] + (is_hit ? l_hit_ : l_miss_), l_min_, l_max_);
+    log_odds_[li] = lo;
+    const bool occ = lo >= l_occ_;
+    if (occ != (occupied_[li] != 0)) {
+      SetOccupied(GlobalOfLocal(li), li, occ);
+      ++stats_.cells_changed;
+    }
+  };
+  const std::size_t words = touched_bits_.size();
+  if (n_listed * 8 < words) {
+    // Few cells: in the order listed.
+    for (std::size_t k = 0; k < n_listed; ++k) {
+      const std::uint32_t li = misses_[k];
+      const std::uint32_t bit = 1u << (li & 31);
+      const bool is_hit = (hit_bits[li >> 5] & bit) != 0;
+      touched[li >> 5] &= ~bit;
+      hit_bits[li >> 5] &= ~bit;
+      apply(li, is_hit);
+    }
+  } else {
+    // Many: in memory order, from the bit set, so that the scattered log-odds (9.6 MB for the
+    // default window) are read in ascending addresses; a 360-degree LiDAR frame touches
+    // cells all around, and their cache misses were most of its update.
+    for (std::size_t w = 0; w < words; ++w) {
+      std::uint32_t bits = touched[w];
+      if (bits == 0) continue;
+      const std::uint32_t hits = hit_bits[w];
+      touched[w] = 0;
+      hit_bits[w] = 0;
+      while (bits != 0) {
+        const int b = __builtin_ctz(bits);
+        bits &= bits - 1;
+        apply(static_cast<std::uint32_t>(w * 32 + static_cast<std::size_t>(b)), ((hits >> b) & 1u) != 0);
+      }
+    }
+  }
+  stats_.static_update_ms = timer.ElapsedMs();
+  return Status::Ok();
+}
+
+std::size_t OccupancyMap::WalkScalar(const float o[3], const int u0[3], std::uint32_t li0, std::size_t n_rays) {
+  const int nx = n_.x();
+  const int ny = n_.y();
+  const int nz = n_.z();
+  const std::uint32_t* tab[3] = {axis_table_.data(), axis_table_.data() + nx, axis_table_.data() + nx + ny};
+  const float inf = std::numeric_limits<float>::infinity();
+  // Bit sets (300 kB each for 2.4 M cells) stay in the L2 cache, where a byte per cell would
+  // not: the walk's scattered accesses are what an update costs.
+  std::uint32_t* touched = touched_bits_.data();
+  std::uint32_t* hit_bits = hit_bits_.data();
+  std::uint32_t* listed = misses_.data();  // sized for every step of the batch
+  std::size_t n_listed = 0;
+  std::size_t visited = 0;
+  for (std::size_t r = 0; r < n_rays; ++r) {
+    const float ex[3] = {ray_end_[0][r], ray_end_[1][r], ray_end_[2][r]};
     int left[3];
     int step[3];
     float tm[3];
@@ -501,10 +668,7 @@ Status OccupancyMap::InsertStaticPoints(const Eigen::Vector3d& origin_W, const s
     unsigned ux = static_cast<unsigned>(u0[0]), uy = static_cast<unsigned>(u0[1]), uz = static_cast<unsigned>(u0[2]);
     const unsigned nxu = static_cast<unsigned>(nx), nyu = static_cast<unsigned>(ny), nzu = static_cast<unsigned>(nz);
     const int total = lx + ly + lz;
-    // misses_ only grows (a resize value-initializes, so it must not shrink between batches).
-    if (misses_.size() < n_listed + static_cast<std::size_t>(total) + 1) misses_.resize(2 * (n_listed + total + 1));
-    std::uint32_t* listed = misses_.data();
-    std::uint32_t li = tab[0][ux] + tab[1][uy] + tab[2][uz];
+    std::uint32_t li = li0;
     bool inside = true;
     // Exactly |end - start|_1 steps, each along the axis of the nearest boundary among those
     // that have not reached their end (exhausted axes have t = inf), so the walk ends on the
@@ -512,8 +676,8 @@ Status OccupancyMap::InsertStaticPoints(const Eigen::Vector3d& origin_W, const s
     int k = 0;
     for (; k < total; ++k) {
       {
-        std::uint64_t& w = touched[li >> 6];
-        const std::uint64_t bit = std::uint64_t{1} << (li & 63);
+        std::uint32_t& w = touched[li >> 5];
+        const std::uint32_t bit = 1u << (li & 31);
         listed[n_listed] = li;
         n_listed += (w & bit) == 0 ? 1 : 0;
         w |= bit;
@@ -542,38 +706,18 @@ Status OccupancyMap::InsertStaticPoints(const Eigen::Vector3d& origin_W, const s
       }
       li = tab[0][ux] + tab[1][uy] + tab[2][uz];
     }
-    visited += static_cast<std::size_t>(inside ? total : k + 1);
+    visited += static_cast<std::size_t>(k) + 1;  // the cells listed, the end cell included
     if (!inside) continue;
     // The end cell: a hit (which wins over misses in this batch), or a miss for a cut ray.
-    std::uint64_t& w = touched[li >> 6];
-    const std::uint64_t bit = std::uint64_t{1} << (li & 63);
-    misses_[n_listed] = li;
+    std::uint32_t& w = touched[li >> 5];
+    const std::uint32_t bit = 1u << (li & 31);
+    listed[n_listed] = li;
     n_listed += (w & bit) == 0 ? 1 : 0;
     w |= bit;
-    if (hit) hit_bits[li >> 6] |= bit;
+    if (ray_hit_[r] != 0) hit_bits[li >> 5] |= bit;
   }
-  touched_count_ = n_listed;
-  for (std::uint32_t le : ends_) end_bits_[le >> 6] = end_cut_bits_[le >> 6] = 0;
-  ends_.clear();
-  stats_.cells_visited = visited;
-  // Apply: every touched cell once (misses_ lists them all), a hit winning over misses.
-  stats_.cells_changed = 0;
-  for (std::size_t k = 0; k < touched_count_; ++k) {
-    const std::uint32_t li = misses_[k];
-    const std::uint64_t bit = std::uint64_t{1} << (li & 63);
-    const float delta = (hit_bits[li >> 6] & bit) != 0 ? l_hit_ : l_miss_;
-    touched[li >> 6] &= ~bit;
-    hit_bits[li >> 6] &= ~bit;
-    const float lo = std::clamp(log_odds_[li] + delta, l_min_, l_max_);
-    log_odds_[li] = lo;
-    const bool occ = lo >= l_occ_;
-    if (occ != (occupied_[li] != 0)) {
-      SetOccupied(GlobalOfLocal(li), li, occ);
-      ++stats_.cells_changed;
-    }
-  }
-  stats_.static_update_ms = timer.ElapsedMs();
-  return Status::Ok();
+  scalar_visited_ = visited;
+  return n_listed;
 }
 
 OccupancyMap::Cell OccupancyMap::GlobalOfLocal(std::size_t li) const {

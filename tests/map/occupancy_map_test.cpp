@@ -495,6 +495,19 @@ TEST(OccupancyMapReference, RingBufferMatchesGlobalReferenceAt20cmWithOtherConst
             << n.occupied_events << ", cleared " << n.cleared << ", rays " << n.rays << " (" << n.ambiguous << " ambiguous, not fed)\n";
 }
 
+// The same run with the scalar walk, which CPUs without AVX-512 use (and this one too when told).
+TEST(OccupancyMapReference, RingBufferMatchesGlobalReferenceWithTheScalarWalk) {
+  MapOptions o = SmallOptions(0.1);
+  o.ray_range_m = 1.5;
+  o.simd_ray_walk = false;
+  ASSERT_FALSE(OccupancyMap(o).simd_ray_walk());
+  RunCounts n;
+  RunAgainstReference(o, 1003, 80, n);
+  EXPECT_GT(n.slides, 20);
+  EXPECT_GT(n.cut_rays, 500);
+  EXPECT_GT(n.occupied_events, 200);
+}
+
 // The constants of the spec: one hit occupies (p = 0.9), exactly 54 misses clear a saturated
 // cell (from logit(0.98) to below logit(0.85) in steps of logit(0.49)), and the clamps hold.
 TEST(OccupancyMapReference, OneHitOccupiesAnd54MissesClearASaturatedCell) {
@@ -1728,6 +1741,80 @@ TEST(OccupancyMapDynamic, DynamicCellsListsEveryMarkedCellOnceAfterSlides) {
   m.ClearDynamic();
   m.DynamicCells(listed);
   EXPECT_TRUE(listed.empty());
+}
+
+// The AVX-512 packet walker against the scalar walk: the same cell states after every batch,
+// bit for bit (both walk in the same float operations), and the same counts. The batches are
+// made to hit the walkers' corners: rays along an axis, ends on cell corners and in the
+// origin's cell, rays that leave the window (it is 2 m tall) or are cut at the range, a window
+// whose ring buffer wraps (after slides), and batch sizes around the packets of 16 and pairs of
+// them.
+TEST(OccupancyMapSimdWalk, PacketWalkGivesTheCellsOfTheScalarWalk) {
+  for (const bool dedupe : {true, false}) {
+    MapOptions o = SmallOptions(0.1);
+    o.ray_range_m = 1.5;
+    o.dedupe_end_cells = dedupe;
+    OccupancyMap simd(o);
+    if (!simd.simd_ray_walk()) GTEST_SKIP() << "this CPU has no AVX-512F/CD: only the scalar walk runs here";
+    o.simd_ray_walk = false;
+    OccupancyMap scalar(o);
+    ASSERT_FALSE(scalar.simd_ray_walk());
+    std::mt19937_64 rng(dedupe ? 4242 : 4343);
+    std::uniform_int_distribution<int> kind(0, 5);
+    Eigen::Vector3d robot(0.03, -0.02, 0.01);
+    const int sizes[] = {0, 1, 2, 15, 16, 17, 31, 32, 33, 47, 64, 200, 700};
+    std::size_t visited = 0;
+    int exits = 0;
+    for (int batch = 0; batch < 60; ++batch) {
+      robot += Uniform(rng, Eigen::Vector3d(-0.35, -0.35, -0.1), Eigen::Vector3d(0.35, 0.35, 0.1));
+      ASSERT_TRUE(simd.SetRobotPosition(robot).ok());
+      ASSERT_TRUE(scalar.SetRobotPosition(robot).ok());
+      const Eigen::Vector3d origin = robot + Uniform(rng, 0.04);
+      Points pts;
+      const int count = sizes[batch % 13];
+      for (int i = 0; i < count; ++i) {
+        Eigen::Vector3d p;
+        switch (kind(rng)) {
+          case 0:  // along one axis
+            p = origin;
+            p[i % 3] += (i % 2 ? 1.0 : -1.0) * (0.05 + 1.6 * std::uniform_real_distribution<double>(0, 1)(rng));
+            break;
+          case 1:  // on a cell corner
+            p = ((origin + Uniform(rng, 1.2)) / 0.1).array().round() * 0.1;
+            break;
+          case 2:  // in the origin's cell or next to it
+            p = origin + Uniform(rng, 0.07);
+            break;
+          case 3:  // steep: out of the 2 m tall window
+            p = origin + Uniform(rng, Eigen::Vector3d(-0.5, -0.5, -1.6), Eigen::Vector3d(0.5, 0.5, 1.6));
+            break;
+          default:  // anywhere, some beyond the range
+            p = origin + Uniform(rng, 2.2);
+        }
+        if (!simd.InWindow(simd.CellOf(p))) ++exits;  // its ray leaves the window (or is cut first)
+        pts.push_back(p.cast<float>());
+      }
+      ASSERT_TRUE(simd.InsertStaticPoints(origin, pts).ok());
+      ASSERT_TRUE(scalar.InsertStaticPoints(origin, pts).ok());
+      ASSERT_EQ(simd.window_min(), scalar.window_min());
+      EXPECT_EQ(simd.stats().cells_visited, scalar.stats().cells_visited) << "batch " << batch;
+      EXPECT_EQ(simd.stats().cells_changed, scalar.stats().cells_changed) << "batch " << batch;
+      visited += simd.stats().cells_visited;
+      int differ = 0;
+      WindowIndex(simd).ForEach([&](const Cell& c) {
+        if (simd.StaticProbability(c) != scalar.StaticProbability(c) ||
+            simd.InflationCount(c) != scalar.InflationCount(c)) {
+          if (++differ <= 3)
+            ADD_FAILURE() << "batch " << batch << ", cell " << Str(c) << ": " << simd.StaticProbability(c) << " vs "
+                          << scalar.StaticProbability(c);
+        }
+      });
+      ASSERT_EQ(differ, 0) << "batch " << batch << " (dedupe " << dedupe << ")";
+    }
+    EXPECT_GT(visited, 20000U);
+    EXPECT_GT(exits, 100);
+    EXPECT_GT(simd.stats().slides, 10U);
+  }
 }
 
 }  // namespace

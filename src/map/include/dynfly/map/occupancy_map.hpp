@@ -17,6 +17,8 @@
 // becomes occupied (or stops being) adds (or removes) one count on every cell of a ball of
 // that radius around it, so the cost follows the changes, not the map size.
 // Cost: O(cells crossed) per batch plus O(changed cells * kernel); a point query is O(1).
+// Rays are walked 16 to a vector with AVX-512 where the CPU has it (simd_ray_walk), one by
+// one otherwise: the same cells either way.
 //
 // Dynamic layer: binary. UpdateDynamic() clears the cells it marked last time, then marks
 // every cell that the track's cuboid, inflated by inflation_radius_m + speed_inflation_s *
@@ -51,6 +53,7 @@ struct MapOptions {
   double speed_inflation_s = 0.01;                            // k of d_rad + k * speed; the paper
   double horizon_s = 1.5;                                     // prediction horizon swept by the dynamic layer (N * dt)
   bool dedupe_end_cells = true;                               // one ray per end cell and batch (ROG-Map's input filter)
+  bool simd_ray_walk = true;  // walk rays 16 at a time with AVX-512 where the CPU has it
 
   template <class Self, class V>
   static void VisitFields(Self& s, V& v) {
@@ -68,6 +71,8 @@ struct MapOptions {
     v("speed_inflation_s", s.speed_inflation_s, "s", "dynamic cuboids are inflated by d_rad + this * speed");
     v("horizon_s", s.horizon_s, "s", "prediction horizon swept into the dynamic layer");
     v("dedupe_end_cells", s.dedupe_end_cells, "-", "cast one ray per end cell and batch (the first point in it)");
+    v("simd_ray_walk", s.simd_ray_walk, "-",
+      "walk rays 16 at a time with AVX-512 when the CPU has it (the same cells as the scalar walk)");
   }
   Status Validate() const;
 };
@@ -78,7 +83,8 @@ enum class UnknownIs : std::uint8_t { kFree = 0, kOccupied = 1 };
 
 struct MapStats {
   std::size_t rays = 0;
-  std::size_t cells_visited = 0;  // DDA steps of the last static update
+  std::size_t cells_visited = 0;  // cells the rays of the last static update visited, repeats and end cells included
+  std::size_t cells_touched = 0;  // distinct cells the last static update changed the log-odds of
   std::size_t cells_changed = 0;  // occupied-state changes of the last static update
   std::size_t dynamic_cells = 0;  // cell marks of the last dynamic update (a cell two tracks sweep counts twice)
   double static_update_ms = 0.0;
@@ -142,6 +148,8 @@ class OccupancyMap {
   const Cell& window_min() const { return window_min_; }  // global index of the window's first cell
   const Eigen::Vector3i& size() const { return n_; }
   const MapStats& stats() const { return stats_; }
+  // True if static updates walk rays with AVX-512 (options.simd_ray_walk and a CPU that has it).
+  bool simd_ray_walk() const { return simd_walk_; }
   std::size_t MemoryBytes() const;
   const std::vector<Eigen::Vector3i>& InflationKernel() const { return kernel_; }
 
@@ -186,12 +194,21 @@ class OccupancyMap {
     std::uint32_t length;
   };
   std::vector<Run> marked_;  // runs of dynamic cells marked by the last update
-  std::vector<std::uint64_t> touched_bits_, hit_bits_;  // per cell, for the current batch; cleared after it
+  std::vector<std::uint32_t> touched_bits_, hit_bits_;  // per cell, for the current batch; cleared after it
+  // The rays of the current batch (window-relative cell units), and the same sorted by length
+  // for the packet walker.
+  std::vector<float> ray_end_[3], sorted_end_[3];
+  std::vector<std::int32_t> ray_total_, sorted_total_;
+  std::vector<std::uint8_t> ray_hit_, sorted_hit_;
+  std::vector<std::size_t> sort_count_;
+  bool simd_walk_ = false;
+  std::size_t scalar_visited_ = 0;
+  // Walks the batch's rays one by one; returns the number of cells listed in misses_.
+  std::size_t WalkScalar(const float o[3], const int u0[3], std::uint32_t li0, std::size_t n_rays);
   std::vector<std::uint32_t> band_stamp_;  // visit marks while sliding
   std::uint32_t batch_ = 0;
   Eigen::Vector3i window_min_local_;       // local index of window_min_, per axis
-  std::vector<std::uint32_t> misses_;  // every cell touched by the current batch: the first touched_count_
-  std::size_t touched_count_ = 0;
+  std::vector<std::uint32_t> misses_;      // every cell touched by the current batch, once (the walkers list them)
   std::vector<std::uint32_t> axis_table_;  // per-axis local offsets of the window-relative coordinate
   Eigen::Vector3d base_W_ = Eigen::Vector3d::Zero();  // corner of the window's first cell
   std::vector<std::uint64_t> end_bits_, end_cut_bits_;  // end cells already cast in the batch (hit / cut rays)
