@@ -253,6 +253,8 @@ DetectorOptions DetectorOptions::Preset(const std::string& name) {
     o.k_depth_per_m = 0.03;
     o.hold_suspects = true;  // measured: keeps undetected objects out of the static map (LiDAR: its sparse pixels make it harmful)
     o.free_space_range_m = 10.0;
+    // Free space has no surface noise: the margin is the point's own (3 sigma at 10 m).
+    o.free_margin_m = 0.3;
     o.free_space_pinhole = true;
     o.free_hfov_deg = 87.0;
     o.free_vfov_deg = 58.0;
@@ -313,6 +315,7 @@ Status DetectorOptions::Validate() const {
       NonNegative("enter_min_m", enter_min_m),
       NonNegative("k_depth_per_m", k_depth_per_m),
       InRange("free_space_range_m", free_space_range_m, 0.0, 1e3),
+      InRange("free_margin_m", free_margin_m, -1.0, 100.0),
       InRange("free_hfov_deg", free_hfov_deg, 0.0, 179.0),
       InRange("free_vfov_deg", free_vfov_deg, 0.0, 179.0),
       InRange("free_el_min_deg", free_el_min_deg, -90.0, 90.0),
@@ -422,10 +425,12 @@ bool NotAnEdge(const ImageGeometry& geo, const DepthImage& img, const StoredPoin
 // `free`: the image is closed and free space counts as background at geo.free_range.
 bool OccludesStatic(const ImageGeometry& geo, const DepthImage& img, const Pixel& px, const DetectorOptions& o,
                     bool free) {
+  bool surface = false;  // some background is a static surface (not free space only)
   const auto background = [&](std::size_t i, float& lo, float& hi) {
     if (img.static_min[i] != kInf) {
       lo = std::min(lo, img.static_min[i]);
       hi = std::max(hi, img.static_max[i]);
+      surface = true;
     } else if (free && img.count[i] == 0 && geo.in_view[i] != 0) {
       lo = std::min(lo, geo.free_range);
       hi = std::max(hi, geo.free_range);
@@ -443,7 +448,8 @@ bool OccludesStatic(const ImageGeometry& geo, const DepthImage& img, const Pixel
     if (smin == kInf) return false;
   }
   const float d = px.range_m;
-  const float margin = static_cast<float>(o.enter_max_m + o.k_depth_per_m * d);
+  const float margin = (!surface && o.free_margin_m >= 0.0) ? static_cast<float>(o.free_margin_m)
+                                                            : static_cast<float>(o.enter_max_m + o.k_depth_per_m * d);
   if (d + margin < smin) return true;
   return smin < d - static_cast<float>(o.enter_min_m) && smax > d + margin;
 }

@@ -635,6 +635,69 @@ TEST(DetectorFrameOut, APillarBeforeTheBallStaysStatic) {
 }
 
 // ---------------------------------------------------------------------------------------------
+// Free space at the edge of the range (depth camera, sky behind): the images before saw nothing
+// within 10 m along these rays. Runs the camera at pose_at over `scene` (no ground) and counts
+// the labels of primitive `id`.
+Counts AgainstTheSky(const DetectorOptions& o, const Scene& scene, const PoseAt& pose_at, int id, double from_s) {
+  MovingPointDetector det(o);
+  Counts c;
+  RunSequence(det, scene, Camera(), 30.0, 60, pose_at, 29,
+              [&](int, double t, const Frame& f, const FrameLabels& labels) {
+                if (t < from_s) return;
+                for (std::size_t i = 0; i < f.points.size(); ++i) {
+                  if (f.truth[i] == id) Add(c, labels, i);
+                }
+              });
+  return c;
+}
+
+// The depth camera preset before free space got its own margin.
+DetectorOptions FreeSpaceAsASurface() {
+  DetectorOptions o = DetectorOptions::Preset("depth_camera");
+  o.free_margin_m = -1.0;
+  return o;
+}
+
+TEST(DetectorFreeSpace, ABallCrossingNearTheRangeIsFoundWithFreeSpaceItsOwnMargin) {
+  if (kSlowBuild) GTEST_SKIP() << kOptimizedOnly;
+  // A ball of radius 0.4 m crossing at 6 m/s with its center 9.8 m ahead: its front is 9.4-9.7
+  // m away, in front of the 10 m of free space by less than a surface's margin there (0.3 m +
+  // 0.03 * d = 0.58 m) but by more than the point's own noise (0.3 m: 3 sigma at 10 m).
+  Scene scene;
+  scene.ground = false;
+  scene.objects.push_back(Sphere(2, {9.8, -4.0, 1.0}, 0.4, {0.0, 6.0, 0.0}));
+  const PoseAt still = StaticPose({0.0, 0.0, 1.0});
+  const DetectorOptions preset = DetectorOptions::Preset("depth_camera");
+  ASSERT_DOUBLE_EQ(preset.free_margin_m, 0.3);
+  const Counts now = AgainstTheSky(preset, scene, still, 2, 0.6);
+  const Counts before = AgainstTheSky(FreeSpaceAsASurface(), scene, still, 2, 0.6);
+  SCOPED_TRACE(Report("ball: " + Describe(now) + " (free space as a surface: " + Describe(before) + ")"));
+  ASSERT_GT(now.points, 600);
+  EXPECT_GT(now.FrameRate(), 0.5);
+  EXPECT_GT(now.TestRate(1), 0.3);
+  EXPECT_GT(now.frame_dyn, 3 * before.frame_dyn) << "the surface margin misses most of it";
+}
+
+TEST(DetectorFreeSpace, AStillBallEnteringTheRangeStaysStatic) {
+  if (kSlowBuild) GTEST_SKIP() << kOptimizedOnly;
+  // The camera approaches at 3 m/s a still ball 12.5 m ahead: it comes into the 10 m range, and
+  // every image before saw nothing along those rays. But it saw nothing because the ball was
+  // beyond its range, not because the space in front of it was empty there: nothing moves.
+  Scene scene;
+  scene.ground = false;
+  scene.objects.push_back(Sphere(3, {12.5, 1.5, 1.0}, 0.4));
+  const Counts c = AgainstTheSky(
+      DetectorOptions::Preset("depth_camera"), scene,
+      [](double t) {
+        return Pose::FromXyzRpy({3.0 * t, 0.0, 1.0}, 0.0, 0.0, 0.0);
+      },
+      3, 0.0);
+  SCOPED_TRACE(Report("still ball: " + Describe(c)));
+  ASSERT_GT(c.points, 1000);
+  EXPECT_EQ(c.point_dyn, 0);
+  EXPECT_EQ(c.frame_dyn, 0);
+}
+
 // Tests 2 and 3: motion along the beam, against the sky
 
 // A ball of radius 0.4 m on the ray of elevation 12 degrees from the sensor at (0, 0, 1), and
