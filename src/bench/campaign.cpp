@@ -67,6 +67,7 @@ std::string TrialSummaryJson(const TrialResult& r) {
   j["replans"] = r.nav.replans;
   j["astar_failures"] = r.nav.astar_failures;
   j["qp_failures"] = r.nav.qp_failures;
+  j["corridor_narrowed"] = r.nav.corridor_narrowed;
   j["corridor_drops"] = r.nav.corridor_drops;
   j["holds"] = r.nav.holds;
   j["refused_frames"] = r.nav.refused_frames;
@@ -116,6 +117,7 @@ CellSummary SummarizeCell(const std::vector<const TrialResult*>& trials) {
     c.v_max_overall_mps = std::max(c.v_max_overall_mps, t->v_max_mps);
     c.min_clearance_m = std::min({c.min_clearance_m, t->min_static_clearance_m, t->min_moving_clearance_m});
     c.qp_failures += t->nav.qp_failures;
+    c.corridor_narrowed += t->nav.corridor_narrowed;
     c.corridor_drops += t->nav.corridor_drops;
     c.ticks += t->nav.ticks;
     tp += static_cast<double>(t->det_tp);
@@ -317,6 +319,7 @@ void WriteCampaign(const CampaignResult& r, const std::string& out_dir) {
     j["mean_speed_mps"] = c.mean_speed_mps;
     j["jerk_integral"] = c.jerk_integral;
     j["qp_failures"] = c.qp_failures;
+    j["corridor_narrowed"] = c.corridor_narrowed;
     j["corridor_drops"] = c.corridor_drops;
     j["ticks"] = c.ticks;
     j["detection"] = {{"iou", c.det_iou}, {"precision", c.det_precision}, {"recall", c.det_recall}};

@@ -30,15 +30,15 @@ Status NavigatorOptions::Validate() const {
                           mpc.Validate()}) {
     if (!s.ok()) return s;
   }
-  return check::First({check::InRange("reference_speed_mps", reference_speed_mps, 0.01, 50.0),
-                       check::Positive("mass_kg", mass_kg), check::Positive("max_thrust_n", max_thrust_n),
-                       check::Positive("max_body_rate_radps", max_body_rate_radps),
-                       check::NonNegative("goal_tolerance_m", goal_tolerance_m),
-                       check::NonNegative("replan_period_s", replan_period_s),
-                       check::NonNegative("retry_period_s", retry_period_s),
-                       check::InRange("reference_lead_steps", reference_lead_steps, 0, 10),
-                       check::Positive("yaw_rate_max_radps", yaw_rate_max_radps),
-                       check::NonNegative("attitude_gain_per_s", attitude_gain_per_s)});
+  return check::First(
+      {check::InRange("reference_speed_mps", reference_speed_mps, 0.01, 50.0), check::Positive("mass_kg", mass_kg),
+       check::Positive("max_thrust_n", max_thrust_n), check::Positive("max_body_rate_radps", max_body_rate_radps),
+       check::NonNegative("goal_tolerance_m", goal_tolerance_m), check::NonNegative("replan_period_s", replan_period_s),
+       check::NonNegative("retry_period_s", retry_period_s),
+       check::InRange("reference_lead_steps", reference_lead_steps, 0, 10),
+       check::InRange("corridor_retry_short_steps", corridor_retry_short_steps, 0, 1000),
+       check::Positive("yaw_rate_max_radps", yaw_rate_max_radps),
+       check::NonNegative("attitude_gain_per_s", attitude_gain_per_s)});
 }
 
 Navigator::Navigator(const NavigatorOptions& options) : options_(options) {
@@ -269,13 +269,30 @@ RateThrustCommand Navigator::Tick(double t_s) {
       mpc_result_.input.ok()) {
     // The corridor rows contradict each other or the dynamics (typically where the reference
     // passes from polytope 1 to 2 faster than the vehicle can follow). Rather than replaying
-    // the last plan open loop, track this tick's reference, which A* keeps d_rad clear of the
-    // static map, with the dynamic-obstacle cost and the limits alone.
-    for (auto& rows : mpc_input_.corridor) rows.clear();
-    mpc_result_ = mpc_->Solve(mpc_input_);
-    tick_times_.mpc_ms += mpc_result_.total_us / 1000.0;
-    tick_times_.qp_ms += mpc_result_.qp_solve_us / 1000.0;
-    if (mpc_result_.status == control::MpcStatus::kOptimal) ++stats_.corridor_drops;
+    // the last plan open loop, keep what of the corridor the vehicle can keep: the robot's own
+    // polytope on every step, then on the first corridor_retry_short_steps steps only; last,
+    // track this tick's reference, which A* keeps d_rad clear of the static map, with the
+    // dynamic-obstacle cost and the limits alone.
+    const auto solve_again = [&](int steps_in_first) {
+      const plan::Polytope& first = corridor_.polytopes[0];
+      for (int k = 0; k < n; ++k) {
+        auto& rows = mpc_input_.corridor[k];
+        rows.clear();
+        if (k < steps_in_first) {
+          for (const plan::HalfSpace& h : first.planes) rows.push_back({h.n, h.d});
+        }
+      }
+      mpc_result_ = mpc_->Solve(mpc_input_);
+      tick_times_.mpc_ms += mpc_result_.total_us / 1000.0;
+      tick_times_.qp_ms += mpc_result_.qp_solve_us / 1000.0;
+      return mpc_result_.status == control::MpcStatus::kOptimal;
+    };
+    if (options_.corridor_retry_narrow && (solve_again(n) || (options_.corridor_retry_short_steps > 0 &&
+                                                              solve_again(options_.corridor_retry_short_steps)))) {
+      ++stats_.corridor_narrowed;
+    } else if (solve_again(0)) {
+      ++stats_.corridor_drops;
+    }
   }
   if (mpc_result_.status != control::MpcStatus::kOptimal) ++stats_.qp_failures;
   if (mpc_result_.status == control::MpcStatus::kHold) ++stats_.holds;

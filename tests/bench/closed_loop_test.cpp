@@ -216,25 +216,32 @@ TEST(ClosedLoop, AFailingTrialReportsItsReasonAndTheReplayIsComplete) {
   EXPECT_THROW(RunTrial(scene, TrialOptions{system::Planner::kDynIpc, 1, 0.01, "fast", {}}), Error);
 }
 
-TEST(ClosedLoop, AFailedCorridorQpIsSolvedAgainWithoutTheCorridor) {
+TEST(ClosedLoop, AFailedCorridorQpIsSolvedAgainWithLessOfTheCorridor) {
   // paper_scene2's clutter makes corridor QPs infeasible at polytope transitions. With the
   // retry the command comes from a QP of the tick almost always; without it those ticks replay
-  // the last plan. The oracle planner keeps perception out of it.
+  // the last plan. The retry first keeps the robot's polytope (on every step, then on the first
+  // steps), and only then drops the corridor. The oracle planner keeps perception out of it.
   sim::Scene scene = sim::LoadScene("paper_scene2");
   scene.sensor.width_px = 80;
   scene.sensor.height_px = 60;
   scene.time_limit_s = 6.0;
   TrialOptions with;
   with.planner = system::Planner::kDynIpcOracle;
+  TrialOptions drop_only = with;
+  drop_only.configure = [](system::NavigatorOptions& o) { o.corridor_retry_narrow = false; };
   TrialOptions without = with;
   without.configure = [](system::NavigatorOptions& o) { o.corridor_retry = false; };
   const TrialResult a = RunTrial(scene, with);
+  const TrialResult d = RunTrial(scene, drop_only);
   const TrialResult b = RunTrial(scene, without);
-  EXPECT_EQ(b.nav.corridor_drops, 0u);
+  EXPECT_EQ(b.nav.corridor_drops + b.nav.corridor_narrowed, 0u);
   ASSERT_GT(b.nav.qp_failures, 0u) << "no corridor QP failed: the scene no longer exercises the retry";
-  EXPECT_GT(a.nav.corridor_drops, 0u);
+  EXPECT_GT(d.nav.corridor_drops, 0u);
+  EXPECT_EQ(d.nav.corridor_narrowed, 0u);
+  EXPECT_LT(d.nav.qp_failures, b.nav.qp_failures);
+  EXPECT_GT(a.nav.corridor_narrowed, 0u) << "the robot's polytope holds on some of those ticks";
   EXPECT_LT(a.nav.qp_failures, b.nav.qp_failures);
-  EXPECT_LE(a.nav.qp_failures + a.nav.corridor_drops, a.nav.ticks);
+  EXPECT_LE(a.nav.qp_failures + a.nav.corridor_drops + a.nav.corridor_narrowed, a.nav.ticks);
 }
 
 }  // namespace

@@ -41,7 +41,7 @@ struct CellSummary {
   double v_max_overall_mps = 0.0;            // the largest speed of any trial
   double min_clearance_m = 0.0;              // the smallest clearance of any trial (static or moving)
   double path_length_m = 0.0, mean_speed_mps = 0.0, jerk_integral = 0.0;  // means over successful trials
-  std::uint64_t qp_failures = 0, corridor_drops = 0, ticks = 0;
+  std::uint64_t qp_failures = 0, corridor_narrowed = 0, corridor_drops = 0, ticks = 0;
   double det_iou = 0.0, det_precision = 0.0, det_recall = 0.0;  // summed over the trials
   Stat detect, track, map, astar, corridor, qp, mpc, flatness, perception, replan, latency;
   std::vector<std::pair<std::uint64_t, std::string>> failures;  // seed, reason

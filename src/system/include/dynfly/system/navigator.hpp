@@ -55,7 +55,9 @@ struct NavigatorOptions {
   double retry_period_s = 0.2;          // after a failed search, retry at most this often; our choice
   double yaw_rate_max_radps = 2.0;      // yaw follows the path at most this fast; our choice
   double attitude_gain_per_s = 4.0;     // rate-mode attitude feedback to the flat attitude; our choice
-  bool corridor_retry = true;           // a failed corridor QP is solved again without the corridor (docs/system.md); ours
+  bool corridor_retry = true;  // a failed corridor QP is solved again with less of the corridor (docs/system.md); ours
+  bool corridor_retry_narrow = true;   // first with the robot's polytope on every step, then on the first steps; ours
+  int corridor_retry_short_steps = 5;  // those first steps (0: skip that level); measured on forest_dynamic
 
   Status Validate() const;
 };
@@ -69,6 +71,8 @@ struct StageTimes {
 struct NavigatorStats {
   std::uint64_t frames = 0, ticks = 0, replans = 0, astar_failures = 0, holds = 0;
   std::uint64_t qp_failures = 0;        // ticks whose command did not come from a QP of the tick (fallback or hold)
+  std::uint64_t corridor_narrowed =
+      0;  // ticks flown on the QP with the robot's polytope only after the corridor QP failed
   std::uint64_t corridor_drops = 0;     // ticks flown on the QP without corridor after the corridor QP failed
   std::uint64_t refused_frames = 0;
   std::string last_error;               // the last refused input
