@@ -27,10 +27,13 @@ void PrintTrialSummary(const bench::TrialResult& r) {
               r.mean_speed_mps);
   std::printf("  min clearance: static %.2f m, moving %.2f m (true geometry, from the center)\n", r.min_static_clearance_m,
               r.min_moving_clearance_m);
-  std::printf("  frames %llu, replans %llu, A* failures %llu, QP fallbacks %llu, corridor drops %llu / %llu ticks\n",
-              static_cast<unsigned long long>(r.nav.frames), static_cast<unsigned long long>(r.nav.replans),
-              static_cast<unsigned long long>(r.nav.astar_failures), static_cast<unsigned long long>(r.nav.qp_failures),
-              static_cast<unsigned long long>(r.nav.corridor_drops), static_cast<unsigned long long>(r.nav.ticks));
+  std::printf(
+      "  frames %llu, replans %llu, A* failures %llu, QP fallbacks %llu, corridor narrowed %llu, dropped %llu / %llu "
+      "ticks\n",
+      static_cast<unsigned long long>(r.nav.frames), static_cast<unsigned long long>(r.nav.replans),
+      static_cast<unsigned long long>(r.nav.astar_failures), static_cast<unsigned long long>(r.nav.qp_failures),
+      static_cast<unsigned long long>(r.nav.corridor_narrowed), static_cast<unsigned long long>(r.nav.corridor_drops),
+      static_cast<unsigned long long>(r.nav.ticks));
   const auto line = [](const char* name, const std::vector<double>& v) {
     const Stat s = Summarize(v);
     std::printf("  %-11s mean %7.3f  median %7.3f  p99 %7.3f ms\n", name, s.mean, s.median, s.p99);

@@ -264,8 +264,9 @@ std::string FormatTable(const CampaignResult& r) {
   row("min clearance (m)", [&](const CellSummary& c) { return num(c.min_clearance_m, "%.2f"); });
   row("latency median / p99 (ms)", [&](const CellSummary& c) { return num(c.latency.median, "%.2f") + " / " + num(c.latency.p99, "%.2f"); });
   row("QP median / p99 (ms)", [&](const CellSummary& c) { return num(c.qp.median, "%.3f") + " / " + num(c.qp.p99, "%.3f"); });
-  row("QP fallbacks / corridor drops / ticks", [&](const CellSummary& c) {
-    return std::to_string(c.qp_failures) + " / " + std::to_string(c.corridor_drops) + " / " + std::to_string(c.ticks);
+  row("QP fallbacks / corridor narrowed / dropped / ticks", [&](const CellSummary& c) {
+    return std::to_string(c.qp_failures) + " / " + std::to_string(c.corridor_narrowed) + " / " +
+           std::to_string(c.corridor_drops) + " / " + std::to_string(c.ticks);
   });
   row("detection IoU", [&](const CellSummary& c) { return c.planner == "ipc" ? std::string("--") : num(c.det_iou, "%.2f"); });
   return o.str();
