@@ -346,15 +346,17 @@ void WriteCampaign(const CampaignResult& r, const std::string& out_dir) {
 
   auto csv = open("trials.csv");
   csv << "scene,planner,seed,outcome,success,t_flight_s,v_max_mps,mean_speed_mps,path_length_m,min_static_clearance_m,"
-         "min_moving_clearance_m,t_per_ms,t_replan_ms,latency_median_ms,qp_failures,corridor_drops,ticks,reason\n";
+         "min_moving_clearance_m,t_per_ms,t_replan_ms,latency_median_ms,qp_failures,corridor_narrowed,corridor_drops,"
+         "ticks,reason\n";
   for (const TrialResult& t : r.trials) {
     std::string reason = t.reason;
     std::replace(reason.begin(), reason.end(), '"', '\'');
-    csv << t.scene << "," << t.planner << "," << t.seed << "," << sim::OutcomeName(t.outcome) << "," << (t.success ? 1 : 0) << ","
-        << t.t_flight_s << "," << t.v_max_mps << "," << t.mean_speed_mps << "," << t.path_length_m << ","
-        << t.min_static_clearance_m << "," << t.min_moving_clearance_m << "," << Summarize(t.times.perception).mean << ","
-        << Summarize(t.times.replan).mean << "," << Summarize(t.times.latency).median << "," << t.nav.qp_failures << "," << t.nav.corridor_drops << "," << t.nav.ticks
-        << ",\"" << reason << "\"\n";
+    csv << t.scene << "," << t.planner << "," << t.seed << "," << sim::OutcomeName(t.outcome) << ","
+        << (t.success ? 1 : 0) << "," << t.t_flight_s << "," << t.v_max_mps << "," << t.mean_speed_mps << ","
+        << t.path_length_m << "," << t.min_static_clearance_m << "," << t.min_moving_clearance_m << ","
+        << Summarize(t.times.perception).mean << "," << Summarize(t.times.replan).mean << ","
+        << Summarize(t.times.latency).median << "," << t.nav.qp_failures << "," << t.nav.corridor_narrowed << ","
+        << t.nav.corridor_drops << "," << t.nav.ticks << ",\"" << reason << "\"\n";
   }
   auto traj = open("trajectories.csv");
   traj << "scene,planner,seed,t_s,x,y,z,speed_mps\n";

@@ -4,8 +4,9 @@
 // same cells as the scalar walk of occupancy_map.cpp (the same float operations, lane by
 // lane; tests/map compare the two), and lists every touched cell once.
 //
-// Kept free of standard-library and Eigen headers on purpose: an inline function compiled
-// here with AVX-512 enabled could otherwise be picked by the linker for the whole program.
+// Kept free of Eigen and of standard-library headers with inline functions (<cstdint> and
+// <cstddef> only declare types) on purpose: an inline function compiled in the AVX-512 file
+// could otherwise be picked by the linker for the whole program.
 #pragma once
 
 #include <cstddef>

@@ -287,8 +287,13 @@ RateThrustCommand Navigator::Tick(double t_s) {
       tick_times_.qp_ms += mpc_result_.qp_solve_us / 1000.0;
       return mpc_result_.status == control::MpcStatus::kOptimal;
     };
-    if (options_.corridor_retry_narrow && (solve_again(n) || (options_.corridor_retry_short_steps > 0 &&
-                                                              solve_again(options_.corridor_retry_short_steps)))) {
+    // A level that would pose the QP that just failed is skipped: the robot's polytope on every
+    // step when every step had it already, and the first steps when they are all of them.
+    bool all_first = true;
+    for (int k = 0; k < n; ++k) all_first = all_first && std::min(step_polytope_[k], corridor_.count - 1) == 0;
+    const int short_steps = options_.corridor_retry_short_steps;
+    if (options_.corridor_retry_narrow &&
+        ((!all_first && solve_again(n)) || (short_steps > 0 && short_steps < n && solve_again(short_steps)))) {
       ++stats_.corridor_narrowed;
     } else if (solve_again(0)) {
       ++stats_.corridor_drops;

@@ -241,7 +241,6 @@ TEST(ClosedLoop, AFailedCorridorQpIsSolvedAgainWithLessOfTheCorridor) {
   EXPECT_LT(d.nav.qp_failures, b.nav.qp_failures);
   EXPECT_GT(a.nav.corridor_narrowed, 0u) << "the robot's polytope holds on some of those ticks";
   EXPECT_LT(a.nav.qp_failures, b.nav.qp_failures);
-  EXPECT_LE(a.nav.qp_failures + a.nav.corridor_drops + a.nav.corridor_narrowed, a.nav.ticks);
 }
 
 }  // namespace

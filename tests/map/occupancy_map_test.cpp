@@ -1791,7 +1791,11 @@ TEST(OccupancyMapSimdWalk, PacketWalkGivesTheCellsOfTheScalarWalk) {
           default:  // anywhere, some beyond the range
             p = origin + Uniform(rng, 2.2);
         }
-        if (!simd.InWindow(simd.CellOf(p))) ++exits;  // its ray leaves the window (or is cut first)
+        // Its ray, cut to the range, ends outside the window: it leaves the window.
+        const Eigen::Vector3d ray = p - origin;
+        const Eigen::Vector3d cut =
+            ray.norm() > o.ray_range_m ? Eigen::Vector3d(origin + ray * (o.ray_range_m / ray.norm())) : p;
+        if (!simd.InWindow(simd.CellOf(cut))) ++exits;
         pts.push_back(p.cast<float>());
       }
       ASSERT_TRUE(simd.InsertStaticPoints(origin, pts).ok());
@@ -1799,6 +1803,7 @@ TEST(OccupancyMapSimdWalk, PacketWalkGivesTheCellsOfTheScalarWalk) {
       ASSERT_EQ(simd.window_min(), scalar.window_min());
       EXPECT_EQ(simd.stats().cells_visited, scalar.stats().cells_visited) << "batch " << batch;
       EXPECT_EQ(simd.stats().cells_changed, scalar.stats().cells_changed) << "batch " << batch;
+      EXPECT_EQ(simd.stats().cells_touched, scalar.stats().cells_touched) << "batch " << batch;
       visited += simd.stats().cells_visited;
       int differ = 0;
       WindowIndex(simd).ForEach([&](const Cell& c) {

@@ -84,7 +84,7 @@ enum class UnknownIs : std::uint8_t { kFree = 0, kOccupied = 1 };
 struct MapStats {
   std::size_t rays = 0;
   std::size_t cells_visited = 0;  // cells the rays of the last static update visited, repeats and end cells included
-  std::size_t cells_touched = 0;  // distinct cells the last static update changed the log-odds of
+  std::size_t cells_touched = 0;  // distinct cells the last static update updated (hit or miss)
   std::size_t cells_changed = 0;  // occupied-state changes of the last static update
   std::size_t dynamic_cells = 0;  // cell marks of the last dynamic update (a cell two tracks sweep counts twice)
   double static_update_ms = 0.0;
