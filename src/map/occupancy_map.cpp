@@ -525,8 +525,7 @@ Status OccupancyMap::InsertStaticPoints(const Eigen::Vector3d& origin_W, const s
   if (misses_.size() < list_bound) misses_.resize(list_bound);
   // 2. The walks.
   const std::uint32_t li0 = tab[0][u0[0]] + tab[1][u0[1]] + tab[2][u0[2]];
-  std::size_t n_listed = 0;
-  std::size_t visited = 0;
+  detail::WalkOutput out{touched_bits_.data(), hit_bits_.data(), misses_.data(), 0, 0};
   if (simd_walk_ && n_rays > 0) {
     // Sorted by length (a counting sort) into packets of 16, padded with rays that stay at the origin.
     sort_count_.assign(static_cast<std::size_t>(max_total) + 2, 0);
@@ -572,15 +571,12 @@ Status OccupancyMap::InsertStaticPoints(const Eigen::Vector3d& origin_W, const s
     packets.hit = sorted_hit_.data();
     packets.count = n_rays;
     packets.origin_local = li0;
-    detail::WalkOutput out{touched_bits_.data(), hit_bits_.data(), misses_.data(), 0, 0};
     detail::WalkRayPacketsAvx512(packets, out);
-    n_listed = out.listed_count;
-    visited = out.visited;
   } else {
-    n_listed = WalkScalar(o, u0, li0, n_rays);
-    visited = scalar_visited_;
+    WalkScalar(o, u0, li0, n_rays, out);
   }
-  stats_.cells_visited = visited;
+  const std::size_t n_listed = out.listed_count;
+  stats_.cells_visited = out.visited;
   stats_.cells_touched = n_listed;
   // 3. Apply: every touched cell once, a hit winning over misses, and clear the bit sets.
   stats_.cells_changed = 0;
@@ -627,7 +623,8 @@ Status OccupancyMap::InsertStaticPoints(const Eigen::Vector3d& origin_W, const s
   return Status::Ok();
 }
 
-std::size_t OccupancyMap::WalkScalar(const float o[3], const int u0[3], std::uint32_t li0, std::size_t n_rays) {
+void OccupancyMap::WalkScalar(const float o[3], const int u0[3], std::uint32_t li0, std::size_t n_rays,
+                              detail::WalkOutput& out) {
   const int nx = n_.x();
   const int ny = n_.y();
   const int nz = n_.z();
@@ -635,11 +632,11 @@ std::size_t OccupancyMap::WalkScalar(const float o[3], const int u0[3], std::uin
   const float inf = std::numeric_limits<float>::infinity();
   // Bit sets (300 kB each for 2.4 M cells) stay in the L2 cache, where a byte per cell would
   // not: the walk's scattered accesses are what an update costs.
-  std::uint32_t* touched = touched_bits_.data();
-  std::uint32_t* hit_bits = hit_bits_.data();
-  std::uint32_t* listed = misses_.data();  // sized for every step of the batch
-  std::size_t n_listed = 0;
-  std::size_t visited = 0;
+  std::uint32_t* touched = out.touched;
+  std::uint32_t* hit_bits = out.hit;
+  std::uint32_t* listed = out.listed;  // sized for every step of the batch
+  std::size_t n_listed = out.listed_count;
+  std::size_t visited = out.visited;
   for (std::size_t r = 0; r < n_rays; ++r) {
     const float ex[3] = {ray_end_[0][r], ray_end_[1][r], ray_end_[2][r]};
     int left[3];
@@ -716,8 +713,8 @@ std::size_t OccupancyMap::WalkScalar(const float o[3], const int u0[3], std::uin
     w |= bit;
     if (ray_hit_[r] != 0) hit_bits[li >> 5] |= bit;
   }
-  scalar_visited_ = visited;
-  return n_listed;
+  out.listed_count = n_listed;
+  out.visited = visited;
 }
 
 OccupancyMap::Cell OccupancyMap::GlobalOfLocal(std::size_t li) const {

@@ -38,6 +38,10 @@
 
 namespace dynfly::map {
 
+namespace detail {
+struct WalkOutput;  // ray_walk.hpp (internal)
+}  // namespace detail
+
 struct MapOptions {
   double resolution_m = 0.1;                                  // cell size; issue 5 / ROG-Map configs use 0.1
   Eigen::Vector3d window_size_m = Eigen::Vector3d(20, 20, 6); // spec 30 example window
@@ -202,9 +206,8 @@ class OccupancyMap {
   std::vector<std::uint8_t> ray_hit_, sorted_hit_;
   std::vector<std::size_t> sort_count_;
   bool simd_walk_ = false;
-  std::size_t scalar_visited_ = 0;
-  // Walks the batch's rays one by one; returns the number of cells listed in misses_.
-  std::size_t WalkScalar(const float o[3], const int u0[3], std::uint32_t li0, std::size_t n_rays);
+  // Walks the batch's rays one by one into the same output as the packet walker.
+  void WalkScalar(const float o[3], const int u0[3], std::uint32_t li0, std::size_t n_rays, detail::WalkOutput& out);
   std::vector<std::uint32_t> band_stamp_;  // visit marks while sliding
   std::uint32_t batch_ = 0;
   Eigen::Vector3i window_min_local_;       // local index of window_min_, per axis
