@@ -18,6 +18,17 @@ const char* ToString(Planner p) {
   return "unknown";
 }
 
+namespace {
+
+// The MPC rows of one step: the half-spaces of `poly`, none for nullptr.
+void SetCorridorRows(const plan::Polytope* poly, std::vector<control::HalfSpace>& rows) {
+  rows.clear();
+  if (poly == nullptr) return;
+  for (const plan::HalfSpace& h : poly->planes) rows.push_back({h.n, h.d});
+}
+
+}  // namespace
+
 Planner ParsePlanner(const std::string& name) {
   if (name == "dynipc") return Planner::kDynIpc;
   if (name == "ipc") return Planner::kIpc;
@@ -247,14 +258,12 @@ RateThrustCommand Navigator::Tick(double t_s) {
   mpc_input_.p_W = p;
   mpc_input_.v_W = odom_.v_WB_W;
   mpc_input_.a_W = last_a_cmd_W_;
+  bool all_first = true;  // every step is in the robot's polytope
   for (int k = 0; k < n; ++k) {
     mpc_input_.reference_W[k] = reference_[k];
-    auto& rows = mpc_input_.corridor[k];
-    rows.clear();
-    if (corridor_.count > 0) {
-      const plan::Polytope& poly = corridor_.polytopes[std::min(step_polytope_[k], corridor_.count - 1)];
-      for (const plan::HalfSpace& h : poly.planes) rows.push_back({h.n, h.d});
-    }
+    const int polytope = std::min(step_polytope_[k], corridor_.count - 1);
+    all_first = all_first && polytope <= 0;
+    SetCorridorRows(corridor_.count > 0 ? &corridor_.polytopes[polytope] : nullptr, mpc_input_.corridor[k]);
     auto& obs = mpc_input_.obstacles_W[k];
     obs.clear();
     if (options_.planner != Planner::kIpc) {
@@ -274,14 +283,8 @@ RateThrustCommand Navigator::Tick(double t_s) {
     // track this tick's reference, which A* keeps d_rad clear of the static map, with the
     // dynamic-obstacle cost and the limits alone.
     const auto solve_again = [&](int steps_in_first) {
-      const plan::Polytope& first = corridor_.polytopes[0];
-      for (int k = 0; k < n; ++k) {
-        auto& rows = mpc_input_.corridor[k];
-        rows.clear();
-        if (k < steps_in_first) {
-          for (const plan::HalfSpace& h : first.planes) rows.push_back({h.n, h.d});
-        }
-      }
+      for (int k = 0; k < n; ++k)
+        SetCorridorRows(k < steps_in_first ? &corridor_.polytopes[0] : nullptr, mpc_input_.corridor[k]);
       mpc_result_ = mpc_->Solve(mpc_input_);
       tick_times_.mpc_ms += mpc_result_.total_us / 1000.0;
       tick_times_.qp_ms += mpc_result_.qp_solve_us / 1000.0;
@@ -289,8 +292,6 @@ RateThrustCommand Navigator::Tick(double t_s) {
     };
     // A level that would pose the QP that just failed is skipped: the robot's polytope on every
     // step when every step had it already, and the first steps when they are all of them.
-    bool all_first = true;
-    for (int k = 0; k < n; ++k) all_first = all_first && std::min(step_polytope_[k], corridor_.count - 1) == 0;
     const int short_steps = options_.corridor_retry_short_steps;
     if (options_.corridor_retry_narrow &&
         ((!all_first && solve_again(n)) || (short_steps > 0 && short_steps < n && solve_again(short_steps)))) {
