@@ -8,7 +8,7 @@ packages=(
   build-essential cmake ninja-build ccache pkg-config
   libeigen3-dev libyaml-cpp-dev libembree-dev libcli11-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev
-  python3-cvxopt
+  python3-cvxopt python3-numpy python3-matplotlib
   chromium
 )
 # Node.js and npm build and test the viewer; Node.js 18 or later (every package in
