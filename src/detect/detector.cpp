@@ -711,13 +711,16 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
         const View& v = views[k];
         const Pixel px = k == 0 ? newest_px : m.geo.Project(v.R_IS * p_S + v.t_IS);
         if (!px.ok) continue;
-        const bool occludes = OccludesStatic(m.geo, *v.img, px, options_, free_space && k > 0);
-        suspect = suspect || occludes;
-        if (occludes &&
-            !ConsistentWithStatic(m.geo, *v.img, px, static_cast<float>(options_.map_cons_depth1_m),
-                                  static_cast<float>(options_.map_cons_rad1),
-                                  static_cast<float>(options_.map_cons_dis1_m)) &&
-            ++votes >= thr1) {
+        // A vote: p occludes the image's static background and no static point of the image
+        // lies near it. One vote makes p a suspect; occlusion alone does not, or a surface seen
+        // at a grazing angle, whose pixels mix it with the background beyond, holds its own
+        // points out of the static map and makes the next frame's points occlude even more.
+        const bool vote = OccludesStatic(m.geo, *v.img, px, options_, free_space && k > 0) &&
+                          !ConsistentWithStatic(m.geo, *v.img, px, static_cast<float>(options_.map_cons_depth1_m),
+                                                static_cast<float>(options_.map_cons_rad1),
+                                                static_cast<float>(options_.map_cons_dis1_m));
+        suspect = suspect || vote;
+        if (vote && ++votes >= thr1) {
           fired = 1;
           break;
         }

@@ -9,6 +9,7 @@
 
 #include "dynfly/bench/detect_eval.hpp"
 #include "dynfly/bench/track_eval.hpp"
+#include "dynfly/bench/trial.hpp"
 #include "dynfly/io/sequence.hpp"
 #include "dynfly/sim/recording.hpp"
 #include "dynfly/sim/scene.hpp"
@@ -83,6 +84,36 @@ TEST(DetectEvalTest, FindsTheSpheresOfPaperScene1) {
     }
   }
   EXPECT_EQ(moving, r.frame_out.tp + r.frame_out.fp);
+}
+
+// The first 2 s of paper_scene2's seed-4 flight pass a box 0.5 m off the flight line, its side
+// seen at a grazing angle while sphere_x8 crosses ahead. With every point that occluded some
+// image's background held out of the static map (not only those with a vote of test 1), the
+// face's points made each other occlude the boxes behind: 1,000-2,000 false positives per frame
+// by 1.5 s, frame-out precision 0.25 and 2.5 % of the static points labelled moving.
+TEST(DetectEvalTest, ABoxPassedAtAGrazingAngleStaysStatic) {
+  const std::string dir = (fs::temp_directory_path() / ("dynfly_grazing_" + std::to_string(::getpid()))).string();
+  // The first 2.2 s of the oracle's flight (as `dynfly record --path flown` flies it).
+  sim::Scene scene = sim::LoadScene("paper_scene2");
+  scene.time_limit_s = 2.2;
+  TrialOptions trial;
+  trial.planner = system::Planner::kDynIpcOracle;
+  trial.seed = 4;
+  sim::RecordOptions ro;
+  ro.out_dir = dir;
+  ro.seed = 4;
+  ro.duration_s = 2.0;
+  ro.flown = FlownPath(RunTrial(scene, trial));
+  ro.flown_by = "dynipc-oracle";
+  sim::Record(scene, ro);
+  const DetectEvalResult r = EvaluateDetection(dir, DetectEvalOptions{});
+  std::error_code ec;
+  fs::remove_all(dir, ec);
+  std::printf("[ summary  ] precision %.3f, recall %.3f, false positives %.4f %% of static points\n",
+              r.frame_out.precision, r.frame_out.recall, 100.0 * r.false_positive_rate);
+  EXPECT_GT(r.moving_points, 5000u);
+  EXPECT_GT(r.frame_out.precision, 0.95);
+  EXPECT_LT(r.false_positive_rate, 2e-3);
 }
 
 TEST(DetectEvalTest, PointModeAndOverrides) {

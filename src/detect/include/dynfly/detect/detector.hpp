@@ -100,7 +100,9 @@ struct DetectorOptions {
   double enter_max_m = 0.5;            // p must lie this far in front of the static points; reference enter_max_thr1
   double enter_min_m = 2.0;            // or static points this much nearer (p seen through a gap); reference enter_min_thr1
   double k_depth_per_m = 0.0;          // margin growth with range [m per m]; 0 for LiDARs; depth camera noise (preset)
-  bool hold_suspects = false;          // a static-labelled point that occludes some image's static background stays out of the static map; ours (on for the depth camera)
+  bool hold_suspects =
+      false;  // a static-labelled point with one vote of test 1 (it occludes some image's static background, no static
+              // point of that image near it) stays out of the static map; ours (on for the depth camera)
   int occluded_map_thr1 = 2;           // votes needed; reference
   bool neighbour_fallback = true;      // empty pixel: use its 3x3 neighbourhood; reference
   double map_cons_depth1_m = 0.5;      // static map consistency: range tolerance; reference map_cons_depth_thr1
@@ -178,7 +180,9 @@ struct DetectorOptions {
     v("enter_max_m", s.enter_max_m, "m", "test 1: distance in front of the static background to occlude it");
     v("enter_min_m", s.enter_min_m, "m", "test 1: or static points this much nearer and others farther");
     v("k_depth_per_m", s.k_depth_per_m, "m/m", "test 1: growth of the occlusion margin with range");
-    v("hold_suspects", s.hold_suspects, "-", "test 1: points occluding some image's background stay out of the static map");
+    v("hold_suspects", s.hold_suspects, "-",
+      "test 1: points with one vote (occluding some image's background, inconsistent with its static points) stay out "
+      "of the static map");
     v("occluded_map_thr1", s.occluded_map_thr1, "-", "test 1: depth images that must be occluded");
     v("neighbour_fallback", s.neighbour_fallback, "-", "test 1: an empty pixel uses its 3x3 neighbourhood");
     v("map_cons_depth1_m", s.map_cons_depth1_m, "m", "test 1: static-map consistency range tolerance");
