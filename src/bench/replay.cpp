@@ -79,13 +79,13 @@ ReplayWriter::ReplayWriter(const std::string& dir, const sim::Scene& scene, cons
 
 TrialObserver ReplayWriter::Observer() {
   return [this](const sim::Simulator& sim, const system::Navigator& nav, const sim::SensorFrame* frame,
-                const RateThrustCommand& cmd) {
+                const RateThrustCommand* cmd) {
     if (frame != nullptr) WriteFrame(sim, nav, *frame, cmd);
   };
 }
 
 void ReplayWriter::WriteFrame(const sim::Simulator& sim, const system::Navigator& nav, const sim::SensorFrame& frame,
-                              const RateThrustCommand& cmd) {
+                              const RateThrustCommand* cmd) {
   nlohmann::json j;
   j["type"] = "frame";
   j["t"] = sim.time_s();
@@ -162,15 +162,17 @@ void ReplayWriter::WriteFrame(const sim::Simulator& sim, const system::Navigator
   nlohmann::json cells = nlohmann::json::array();
   for (const Eigen::Vector3i& b : dyn_blocks_) cells.push_back({b.x(), b.y(), b.z()});
   j["dyn"] = {{"res", block_m}, {"cells", cells}, {"swept_cells", dyn_cells_.size()}};
-  nlohmann::json mpc = nlohmann::json::array();
-  for (const TrajectorySample& p : nav.mpc_plan()) mpc.push_back(V(p.p_W));
-  j["mpc"] = mpc;
-  j["mpc_status"] = control::ToString(nav.mpc_result().status);
-  j["cmd"] = {{"thrust_n", cmd.thrust_n}, {"rates", V(cmd.w_cmd_B)}};
   const system::StageTimes& ft = nav.frame_times();
-  const system::StageTimes& tt = nav.tick_times();
-  j["ms"] = {{"detect", ft.detect_ms}, {"track", ft.track_ms}, {"map", ft.map_ms},  {"astar", ft.astar_ms},
-             {"corridor", tt.corridor_ms}, {"qp", tt.qp_ms},  {"mpc", tt.mpc_ms}, {"flatness", tt.flatness_ms}};
+  j["ms"] = {{"detect", ft.detect_ms}, {"track", ft.track_ms}, {"map", ft.map_ms}, {"astar", ft.astar_ms}};
+  if (cmd != nullptr) {  // a tick followed the frame (not so for a trial's final frame)
+    nlohmann::json mpc = nlohmann::json::array();
+    for (const TrajectorySample& p : nav.mpc_plan()) mpc.push_back(V(p.p_W));
+    j["mpc"] = mpc;
+    j["mpc_status"] = control::ToString(nav.mpc_result().status);
+    j["cmd"] = {{"thrust_n", cmd->thrust_n}, {"rates", V(cmd->w_cmd_B)}};
+    const system::StageTimes& tt = nav.tick_times();
+    j["ms"].update({{"corridor", tt.corridor_ms}, {"qp", tt.qp_ms}, {"mpc", tt.mpc_ms}, {"flatness", tt.flatness_ms}});
+  }
   out_ << j.dump() << "\n";
   ++records_;
 }

@@ -149,7 +149,11 @@ TrialResult RunTrial(const sim::Scene& scene, const TrialOptions& options, const
       }
       last_frame = &f;
     }
-    if (sim.done()) break;
+    if (sim.done()) {
+      // The trial ended in this period: its last frame is still observed, without a command.
+      if (observer && last_frame != nullptr) observer(sim, nav, last_frame, nullptr);
+      break;
+    }
     const RateThrustCommand cmd = nav.Tick(sim.time_s());
     const system::StageTimes& tt = nav.tick_times();
     r.times.corridor.push_back(tt.corridor_ms);
@@ -161,7 +165,7 @@ TrialResult RunTrial(const sim::Scene& scene, const TrialOptions& options, const
       r.times.replan.push_back(nav.frame_times().astar_ms + tick_ms);
       r.times.latency.push_back(frame_ms + tick_ms);
     }
-    if (observer) observer(sim, nav, last_frame, cmd);
+    if (observer) observer(sim, nav, last_frame, &cmd);
     const double delay_s = (measured ? (frame_ms + tick_ms) : fixed_ms) / 1000.0;
     if (delay_s > 0.0) {
       pending.emplace_back(sim.time_s() + delay_s, cmd);

@@ -133,16 +133,18 @@ TEST(ClosedLoop, IpcUsesNoDynamicLayerAndNoDynamicCost) {
     TrialOptions o;
     o.planner = system::ParsePlanner(planner);
     const bool ipc = std::string(planner) == "ipc";
-    RunTrial(scene, o, [&](const sim::Simulator&, const system::Navigator& nav, const sim::SensorFrame*, const RateThrustCommand&) {
-      const std::size_t cells = nav.map().stats().dynamic_cells;
-      const std::size_t terms = static_cast<std::size_t>(nav.mpc_result().obstacle_terms);
-      (ipc ? dynamic_cells_ipc : dynamic_cells_oracle) += cells;
-      (ipc ? obstacle_terms_ipc : obstacle_terms_oracle) += terms;
-      if (ipc) {
-        for (PointLabel l : nav.last_labels()) labelled += l == PointLabel::kDynamic;
-        EXPECT_TRUE(nav.tracks().empty());
-      }
-    });
+    RunTrial(
+        scene, o,
+        [&](const sim::Simulator&, const system::Navigator& nav, const sim::SensorFrame*, const RateThrustCommand*) {
+          const std::size_t cells = nav.map().stats().dynamic_cells;
+          const std::size_t terms = static_cast<std::size_t>(nav.mpc_result().obstacle_terms);
+          (ipc ? dynamic_cells_ipc : dynamic_cells_oracle) += cells;
+          (ipc ? obstacle_terms_ipc : obstacle_terms_oracle) += terms;
+          if (ipc) {
+            for (PointLabel l : nav.last_labels()) labelled += l == PointLabel::kDynamic;
+            EXPECT_TRUE(nav.tracks().empty());
+          }
+        });
   }
   EXPECT_EQ(dynamic_cells_ipc, 0u);
   EXPECT_EQ(obstacle_terms_ipc, 0u);
@@ -213,6 +215,20 @@ TEST(ClosedLoop, AFailingTrialReportsItsReasonAndTheReplayIsComplete) {
   EXPECT_NE(last.find("\"type\":\"end\""), std::string::npos);
   EXPECT_EQ(static_cast<std::uint64_t>(lines), replay.records() + 2);
   EXPECT_GT(replay.records(), 20u);
+  // Every frame the Navigator processed has its record, the one of the trial's final period
+  // (1.5 s: camera frame 45, no tick after it) too, without a command.
+  EXPECT_EQ(replay.records(), r.nav.frames);
+  const std::string before_end = [&] {
+    std::ifstream again(replay.path());
+    std::string l, prev, cur;
+    while (std::getline(again, l)) {
+      prev = cur;
+      cur = l;
+    }
+    return prev;
+  }();
+  EXPECT_NE(before_end.find("\"frame_t\":1.5"), std::string::npos) << before_end.substr(0, 200);
+  EXPECT_EQ(before_end.find("\"cmd\""), std::string::npos);
   EXPECT_THROW(RunTrial(scene, TrialOptions{system::Planner::kDynIpc, 1, 0.01, "fast", {}}), Error);
 }
 

@@ -30,7 +30,7 @@ class ReplayWriter {
 
  private:
   void WriteFrame(const sim::Simulator& sim, const system::Navigator& nav, const sim::SensorFrame& frame,
-                  const RateThrustCommand& cmd);
+                  const RateThrustCommand* cmd);  // cmd nullptr: no tick followed the frame
   std::string path_;
   std::ofstream out_;
   int max_points_;

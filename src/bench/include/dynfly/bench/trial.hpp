@@ -64,10 +64,12 @@ struct TrialResult {
   std::vector<VehicleState> trajectory;  // true states at odometry rate
 };
 
-// Called after every tick (for the replay): the simulator and the Navigator as they stand, and
-// the frame processed in this period (nullptr if none).
+// Called after every tick (for the replay): the simulator and the Navigator as they stand, the
+// frame processed in this period (nullptr if none) and the tick's command. Also once when the
+// trial ends in a period that processed a frame (a collision or the goal during that period):
+// then with that frame and cmd nullptr, as no tick followed it.
 using TrialObserver = std::function<void(const sim::Simulator&, const system::Navigator&, const sim::SensorFrame* frame,
-                                         const RateThrustCommand& cmd)>;
+                                         const RateThrustCommand* cmd)>;
 
 // Runs one trial to its end. Throws dynfly::Error for invalid options (an unknown latency).
 TrialResult RunTrial(const sim::Scene& scene, const TrialOptions& options, const TrialObserver& observer = {});
