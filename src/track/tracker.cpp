@@ -380,7 +380,10 @@ Status Tracker::Update(double t_s, const std::vector<Eigen::Vector3f>& dynamic_p
       hist.clear();
       sup.clear();
       quality.clear();
-      tr.detections = 0;  // confirmed again like a new track: its first predictions lack a velocity
+      // It stays published, at its measured position without a velocity until the new fit has
+      // as many samples as a new track needs to be confirmed (a velocity from one or two
+      // samples 33 ms apart is mostly noise).
+      still_samples_[i] = options_.confirm_detections - 1;
     } else if (hist.size() >= 2 && std::sqrt(innovation.dot(weight * innovation)) > options_.maneuver_threshold_m &&
                static_cast<int>(hist.size()) > options_.maneuver_keep) {
       hist.erase(hist.begin(), hist.end() - options_.maneuver_keep);
@@ -396,6 +399,13 @@ Status Tracker::Update(double t_s, const std::vector<Eigen::Vector3f>& dynamic_p
       quality.pop_front();
     }
     Fit(hist, options_, tr.prediction, tr.motion, &sup, &quality);
+    if (still_samples_[i] > 0) {
+      --still_samples_[i];
+      tr.prediction = PolynomialTrajectory{};
+      tr.prediction.t0_s = t_s;
+      tr.prediction.coeffs[0] = center;
+      tr.motion = MotionClass::kUnknown;
+    }
     tr.box.center_W = center;
     if (!d.truncated()) {
       tr.box.half_size = (1.0 - options_.size_smoothing) * tr.box.half_size + options_.size_smoothing * d.box.half_size;
@@ -419,6 +429,7 @@ Status Tracker::Update(double t_s, const std::vector<Eigen::Vector3f>& dynamic_p
     supports_.push_back({detections_[j].points});
     axis_weights_.push_back({BaseWeight(detections_[j])});
     full_views_.push_back(detections_[j].truncated() ? 0 : 1);
+    still_samples_.push_back(0);
     ++stats_.born;
   }
   return Status::Ok();
@@ -438,6 +449,7 @@ void Tracker::RemoveTracks(Pred&& remove) {
       supports_[w] = std::move(supports_[i]);
       axis_weights_[w] = std::move(axis_weights_[i]);
       full_views_[w] = full_views_[i];
+      still_samples_[w] = still_samples_[i];
     }
     ++w;
   }
@@ -446,6 +458,7 @@ void Tracker::RemoveTracks(Pred&& remove) {
   supports_.resize(w);
   axis_weights_.resize(w);
   full_views_.resize(w);
+  still_samples_.resize(w);
 }
 
 std::vector<TrackedObstacle> Tracker::ConfirmedTracks() const {

@@ -214,8 +214,14 @@ TEST(TrackerView, ATrackLostOutOfViewIsReacquiredNearItsLastMeasurement) {
       EXPECT_EQ(tracker.stats().reacquired, 1u);
       ASSERT_EQ(tracker.tracks().size(), 1u);
       EXPECT_EQ(tracker.tracks()[0].id, id);
-      // Confirmed again like a new track, so no velocity from a single sample is published.
-      EXPECT_TRUE(tracker.ConfirmedTracks().empty());
+      // Still published (the planner keeps the obstacle), at its measured position and with no
+      // velocity: the old one pointed the wrong way, and one from a single sample is noise.
+      ASSERT_EQ(tracker.ConfirmedTracks().size(), 1u);
+      const TrackedObstacle re = tracker.ConfirmedTracks()[0];
+      EXPECT_LT((re.box.center_W - back).norm(), 0.35);
+      EXPECT_EQ(re.v_W.norm(), 0.0);
+      EXPECT_EQ(re.motion, MotionClass::kUnknown);
+      EXPECT_LT((re.prediction.Position(t + 1.0) - re.box.center_W).norm(), 1e-12);
     } else {
       EXPECT_EQ(tracker.stats().reacquired, 0u);
       EXPECT_EQ(tracker.tracks().size(), 2u);  // the lost one coasts; a new one is born
@@ -223,6 +229,11 @@ TEST(TrackerView, ATrackLostOutOfViewIsReacquiredNearItsLastMeasurement) {
     // Moving back at 2 m/s: after a few frames the (reacquired or new) track predicts that.
     for (int k = 1; k <= 8; ++k) {
       ASSERT_TRUE(tracker.Update(t + k * kDt, SeenSphere(back + Eigen::Vector3d(0.0, -2.0 * k * kDt, 0.0), r, view), &kOrigin, &view).ok());
+      if (enabled && k < o.confirm_detections - 1) {
+        EXPECT_EQ(tracker.ConfirmedTracks()[0].v_W.norm(), 0.0) << "a velocity from " << k + 1 << " samples";
+      } else if (enabled && k == o.confirm_detections - 1) {
+        EXPECT_LT(tracker.ConfirmedTracks()[0].v_W.y(), -1.0) << "the fit of " << k + 1 << " samples";
+      }
     }
     // With reacquisition the one track follows it; without, a second track does (the lost one
     // still coasts, confirmed, on its old prediction).

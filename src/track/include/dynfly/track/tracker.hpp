@@ -180,6 +180,7 @@ class Tracker {
   std::vector<std::deque<int>> supports_;                                  // point counts, parallel to histories_
   std::vector<std::deque<Eigen::Matrix3d>> axis_weights_;                  // fit weight matrices, parallel to histories_
   std::vector<int> full_views_;                                            // uncut detections of each track
+  std::vector<int> still_samples_;  // detections left that a reacquired track is published without a velocity
   std::vector<Detection> detections_;
   std::uint32_t next_id_ = 1;
   double last_t_s_ = -1e300;
