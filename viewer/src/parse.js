@@ -389,6 +389,7 @@ export function runMetrics(replay, summary) {
     min_moving_clearance_m: null,
     replans: null,
     qp_failures: null,
+    corridor_narrowed: null,
     corridor_drops: null,
     frames: frames.length,
     ticks: null,

@@ -73,6 +73,7 @@ export function renderMetrics(node, metrics) {
     ['\u2003moving', fmt(metrics.min_moving_clearance_m, 3, 'm'), 'min_moving_clearance_m'],
     ['replans', isNum(metrics.replans) ? String(metrics.replans) : '\u2014', 'replans'],
     ['QP fallbacks', isNum(metrics.qp_failures) ? String(metrics.qp_failures) : '\u2014', 'qp_failures'],
+    ['corridor narrowed', isNum(metrics.corridor_narrowed) ? String(metrics.corridor_narrowed) : '\u2014', 'corridor_narrowed'],
     ['corridor drops', isNum(metrics.corridor_drops) ? String(metrics.corridor_drops) : '\u2014', 'corridor_drops'],
     ['frames / ticks', `${metrics.frames ?? '\u2014'} / ${metrics.ticks ?? '\u2014'}`, 'frames'],
   ];

@@ -325,11 +325,17 @@ async function checkRunPage(label, page, r, { expectSummary = true } = {}) {
     check(`${label}: metrics panel shows outcome`, oc === s.outcome, `shows "${oc}", summary "${s.outcome}"`);
     const rp = await page.$eval('#dv-metrics tr[data-key="replans"] td', (e) => e.textContent);
     const qf = await page.$eval('#dv-metrics tr[data-key="qp_failures"] td', (e) => e.textContent);
+    const cn = await page.$eval('#dv-metrics tr[data-key="corridor_narrowed"] td', (e) => e.textContent);
+    const cd = await page.$eval('#dv-metrics tr[data-key="corridor_drops"] td', (e) => e.textContent);
     const iou = await page.$eval('#dv-metrics tr[data-key="det_iou"] td', (e) => e.textContent);
     check(
-      `${label}: metrics panel shows replans, QP failures, IoU`,
-      rp === String(s.replans) && qf === String(s.qp_failures) && (!s.detection || iou === s.detection.iou.toFixed(3)),
-      `replans ${rp}, qp_failures ${qf}, IoU ${iou}`,
+      `${label}: metrics panel shows replans, QP failures, corridor narrowed and drops, IoU`,
+      rp === String(s.replans) &&
+        qf === String(s.qp_failures) &&
+        cn === String(s.corridor_narrowed) &&
+        cd === String(s.corridor_drops) &&
+        (!s.detection || iou === s.detection.iou.toFixed(3)),
+      `replans ${rp}, qp_failures ${qf}, corridor narrowed ${cn} / drops ${cd}, IoU ${iou}`,
     );
     const banner = await text(page, '#dv-banner');
     const cls = await page.$eval('#dv-banner', (e) => e.className);
