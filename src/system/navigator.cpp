@@ -21,10 +21,47 @@ const char* ToString(Planner p) {
 namespace {
 
 // The MPC rows of one step: the half-spaces of `poly`, none for nullptr.
+// A half-space the robot cannot stop before is moved this much beyond where it can (the corridor
+// retry's stoppable polytope); ours.
+constexpr double kStopMarginM = 0.05;
+
 void SetCorridorRows(const plan::Polytope* poly, std::vector<control::HalfSpace>& rows) {
   rows.clear();
   if (poly == nullptr) return;
   for (const plan::HalfSpace& h : poly->planes) rows.push_back({h.n, h.d});
+}
+
+// How far a point moving at w (m/s) with acceleration alpha along a direction still travels
+// along it under maximal braking (jerk -max_jerk until the deceleration is max_acc, then held
+// until it stops); 0 when it does not move that way. Integrated in 1 ms steps: O(w / max_acc).
+double StoppingDistance(double w, double alpha, double max_acc, double max_jerk) {
+  constexpr double kDt = 1e-3;
+  double x = 0.0;
+  double farthest = 0.0;
+  for (int i = 0; i < 100000 && (w > 0.0 || alpha > 0.0); ++i) {
+    alpha = std::max(alpha - max_jerk * kDt, -max_acc);
+    w += alpha * kDt;
+    x += w * kDt;
+    farthest = std::max(farthest, x);
+  }
+  return farthest;
+}
+
+// The rows of `poly` with each half-space moved out, where needed, to where the robot at p with
+// velocity v and acceleration a can still stop along its normal, plus `margin`. max_acc and
+// max_jerk are magnitudes the MPC's per-axis limits allow along any unit direction. Returns
+// whether a half-space moved.
+bool StoppableRows(const plan::Polytope& poly, const Eigen::Vector3d& p, const Eigen::Vector3d& v,
+                   const Eigen::Vector3d& a, double max_acc, double max_jerk, double margin,
+                   std::vector<control::HalfSpace>& rows) {
+  rows.clear();
+  bool moved = false;
+  for (const plan::HalfSpace& h : poly.planes) {
+    const double reach = h.n.dot(p) + StoppingDistance(h.n.dot(v), h.n.dot(a), max_acc, max_jerk) + margin;
+    moved = moved || reach > h.d;
+    rows.push_back({h.n, std::max(h.d, reach)});
+  }
+  return moved;
 }
 
 }  // namespace
@@ -277,24 +314,42 @@ RateThrustCommand Navigator::Tick(double t_s) {
   if (mpc_result_.status != control::MpcStatus::kOptimal && corridor_.count > 0 && options_.corridor_retry &&
       mpc_result_.input.ok()) {
     // The corridor rows contradict each other or the dynamics (typically where the reference
-    // passes from polytope 1 to 2 faster than the vehicle can follow). Rather than replaying
-    // the last plan open loop, keep what of the corridor the vehicle can keep: the robot's own
-    // polytope on every step, then on the first corridor_retry_short_steps steps only; last,
-    // track this tick's reference, which A* keeps d_rad clear of the static map, with the
-    // dynamic-obstacle cost and the limits alone.
+    // passes from polytope 1 to 2 faster than the vehicle can follow, or where the robot is on
+    // its polytope's border moving out). Rather than replaying the last plan open loop, keep
+    // what of the corridor the vehicle can keep: the robot's own polytope on every step, then
+    // on the first corridor_retry_short_steps steps only; last, track this tick's reference,
+    // which A* keeps d_rad clear of the static map, with the dynamic-obstacle cost and the
+    // limits alone. With corridor_retry_stoppable the robot's polytope has each half-space
+    // the robot cannot stop before moved out to where it can.
+    const plan::Polytope& own = corridor_.polytopes[0];
+    bool moved = false;
+    if (options_.corridor_retry_stoppable) {
+      const control::MpcOptions& m = options_.mpc;
+      const double max_acc =
+          std::min({m.max_acceleration_xy_mps2, m.max_acceleration_up_mps2, m.max_acceleration_down_mps2});
+      moved = StoppableRows(own, p, odom_.v_WB_W, last_a_cmd_W_, max_acc, m.max_jerk_mps3, kStopMarginM, own_rows_);
+    } else {
+      SetCorridorRows(&own, own_rows_);
+    }
     const auto solve_again = [&](int steps_in_first) {
-      for (int k = 0; k < n; ++k)
-        SetCorridorRows(k < steps_in_first ? &corridor_.polytopes[0] : nullptr, mpc_input_.corridor[k]);
+      for (int k = 0; k < n; ++k) {
+        if (k < steps_in_first) {
+          mpc_input_.corridor[k] = own_rows_;
+        } else {
+          mpc_input_.corridor[k].clear();
+        }
+      }
       mpc_result_ = mpc_->Solve(mpc_input_);
       tick_times_.mpc_ms += mpc_result_.total_us / 1000.0;
       tick_times_.qp_ms += mpc_result_.qp_solve_us / 1000.0;
       return mpc_result_.status == control::MpcStatus::kOptimal;
     };
-    // A level that would pose the QP that just failed is skipped: the robot's polytope on every
-    // step when every step had it already, and the first steps when they are all of them.
+    // A level that would pose the QP that just failed is skipped: the robot's polytope (none of
+    // its half-spaces moved) on every step when every step had it already, and the first steps
+    // when they are all of them.
     const int short_steps = options_.corridor_retry_short_steps;
-    if (options_.corridor_retry_narrow &&
-        ((!all_first && solve_again(n)) || (short_steps > 0 && short_steps < n && solve_again(short_steps)))) {
+    if (options_.corridor_retry_narrow && (((!all_first || moved) && solve_again(n)) ||
+                                           (short_steps > 0 && short_steps < n && solve_again(short_steps)))) {
       ++stats_.corridor_narrowed;
     } else if (solve_again(0)) {
       ++stats_.corridor_drops;

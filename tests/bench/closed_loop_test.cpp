@@ -247,9 +247,12 @@ TEST(ClosedLoop, AFailedCorridorQpIsSolvedAgainWithLessOfTheCorridor) {
   drop_only.configure = [](system::NavigatorOptions& o) { o.corridor_retry_narrow = false; };
   TrialOptions without = with;
   without.configure = [](system::NavigatorOptions& o) { o.corridor_retry = false; };
+  TrialOptions as_drawn = with;  // the robot's polytope as the corridor drew it
+  as_drawn.configure = [](system::NavigatorOptions& o) { o.corridor_retry_stoppable = false; };
   const TrialResult a = RunTrial(scene, with);
   const TrialResult d = RunTrial(scene, drop_only);
   const TrialResult b = RunTrial(scene, without);
+  const TrialResult s = RunTrial(scene, as_drawn);
   EXPECT_EQ(b.nav.corridor_drops + b.nav.corridor_narrowed, 0u);
   ASSERT_GT(b.nav.qp_failures, 0u) << "no corridor QP failed: the scene no longer exercises the retry";
   EXPECT_GT(d.nav.corridor_drops, 0u);
@@ -257,6 +260,16 @@ TEST(ClosedLoop, AFailedCorridorQpIsSolvedAgainWithLessOfTheCorridor) {
   EXPECT_LT(d.nav.qp_failures, b.nav.qp_failures);
   EXPECT_GT(a.nav.corridor_narrowed, 0u) << "the robot's polytope holds on some of those ticks";
   EXPECT_LT(a.nav.qp_failures, b.nav.qp_failures);
+  // The robot on its polytope's border moving out cannot keep it from the first step; with the
+  // half-spaces it cannot stop before moved out, the corridor is dropped on fewer ticks (here
+  // none: 0 against 7 on a 6 s flight).
+  EXPECT_GT(s.nav.corridor_narrowed, 0u);
+  EXPECT_LT(a.nav.corridor_drops, s.nav.corridor_drops);
+  std::printf(
+      "[ summary  ] corridor narrowed / dropped: stoppable %llu / %llu, as drawn %llu / %llu, narrowing off - / %llu\n",
+      static_cast<unsigned long long>(a.nav.corridor_narrowed), static_cast<unsigned long long>(a.nav.corridor_drops),
+      static_cast<unsigned long long>(s.nav.corridor_narrowed), static_cast<unsigned long long>(s.nav.corridor_drops),
+      static_cast<unsigned long long>(d.nav.corridor_drops));
 }
 
 }  // namespace

@@ -58,6 +58,9 @@ struct NavigatorOptions {
   bool corridor_retry = true;  // a failed corridor QP is solved again with less of the corridor (docs/system.md); ours
   bool corridor_retry_narrow = true;   // first with the robot's polytope on every step, then on the first steps; ours
   int corridor_retry_short_steps = 5;  // those first steps (0: skip that level); measured on forest_dynamic
+  // In those levels each half-space of the robot's polytope that the robot can no longer stop
+  // before (on its border moving out) is moved out to where it can; measured on forest_dynamic.
+  bool corridor_retry_stoppable = true;
 
   Status Validate() const;
 };
@@ -133,6 +136,7 @@ class Navigator {
   Eigen::Vector3d last_a_cmd_W_ = Eigen::Vector3d::Zero();
   double yaw_ref_ = 0.0;
   bool yaw_init_ = false;
+  std::vector<control::HalfSpace> own_rows_;  // the corridor retry's rows of the robot's polytope
   double last_tick_s_ = -1e9;
 
   // Scratch reused across frames and ticks.
