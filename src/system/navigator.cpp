@@ -20,11 +20,11 @@ const char* ToString(Planner p) {
 
 namespace {
 
-// The MPC rows of one step: the half-spaces of `poly`, none for nullptr.
 // A half-space the robot cannot stop before is moved this much beyond where it can (the corridor
 // retry's stoppable polytope); ours.
 constexpr double kStopMarginM = 0.05;
 
+// The MPC rows of one step: the half-spaces of `poly`, none for nullptr.
 void SetCorridorRows(const plan::Polytope* poly, std::vector<control::HalfSpace>& rows) {
   rows.clear();
   if (poly == nullptr) return;

@@ -100,9 +100,10 @@ struct DetectorOptions {
   double enter_max_m = 0.5;            // p must lie this far in front of the static points; reference enter_max_thr1
   double enter_min_m = 2.0;            // or static points this much nearer (p seen through a gap); reference enter_min_thr1
   double k_depth_per_m = 0.0;          // margin growth with range [m per m]; 0 for LiDARs; depth camera noise (preset)
-  bool hold_suspects =
-      false;  // a static-labelled point with one vote of test 1 (it occludes some image's static background, no static
-              // point of that image near it) stays out of the static map; ours (on for the depth camera)
+  // A static-labelled point with one vote of test 1 (it occludes some image's static background
+  // and no static point of that image lies near it) stays out of the static map; ours (on for
+  // the depth camera).
+  bool hold_suspects = false;
   int occluded_map_thr1 = 2;           // votes needed; reference
   bool neighbour_fallback = true;      // empty pixel: use its 3x3 neighbourhood; reference
   double map_cons_depth1_m = 0.5;      // static map consistency: range tolerance; reference map_cons_depth_thr1
