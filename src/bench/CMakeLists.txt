@@ -4,11 +4,13 @@ dynfly_add_library(bench
   PRIVATE_DEPS dynfly::io nlohmann_json::nlohmann_json)
 find_package(Threads REQUIRED)
 target_link_libraries(dynfly_bench PRIVATE Threads::Threads)
-# The machine block of results.json names the build type and the commit it was built from.
-execute_process(COMMAND git rev-parse --short HEAD WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
-                OUTPUT_VARIABLE DYNFLY_COMMIT OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
-if(NOT DYNFLY_COMMIT)
-  set(DYNFLY_COMMIT unknown)
-endif()
-set_source_files_properties(campaign.cpp PROPERTIES COMPILE_DEFINITIONS
-  "DYNFLY_BUILD_TYPE=\"${CMAKE_BUILD_TYPE}\";DYNFLY_COMMIT=\"${DYNFLY_COMMIT}\"")
+# The machine block of results.json names the build type and the commit it was built from. The
+# commit is read at every build (not when CMake configures, which a rebuild after a commit
+# does not repeat) into a generated source, rewritten only when it changes.
+set(build_commit_cpp ${CMAKE_CURRENT_BINARY_DIR}/build_commit.cpp)
+add_custom_target(dynfly_build_commit
+  COMMAND ${CMAKE_COMMAND} -DSRC=${PROJECT_SOURCE_DIR} -DOUT=${build_commit_cpp} -P ${PROJECT_SOURCE_DIR}/cmake/BuildCommit.cmake
+  BYPRODUCTS ${build_commit_cpp} VERBATIM)
+target_sources(dynfly_bench PRIVATE ${build_commit_cpp})
+add_dependencies(dynfly_bench dynfly_build_commit)
+set_source_files_properties(campaign.cpp PROPERTIES COMPILE_DEFINITIONS "DYNFLY_BUILD_TYPE=\"${CMAKE_BUILD_TYPE}\"")

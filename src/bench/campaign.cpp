@@ -16,11 +16,11 @@
 #ifndef DYNFLY_BUILD_TYPE
 #define DYNFLY_BUILD_TYPE "unknown"
 #endif
-#ifndef DYNFLY_COMMIT
-#define DYNFLY_COMMIT "unknown"
-#endif
 
 namespace dynfly::bench {
+
+const char* BuildCommit();  // build_commit.cpp, generated at build time (cmake/BuildCommit.cmake)
+
 namespace {
 
 nlohmann::json StatJson(const Stat& s) {
@@ -286,7 +286,7 @@ std::string MachineJson() {
   m["cores"] = std::thread::hardware_concurrency();
   m["compiler"] = std::string("g++ ") + __VERSION__;
   m["build_type"] = DYNFLY_BUILD_TYPE;
-  m["commit"] = DYNFLY_COMMIT;
+  m["commit"] = BuildCommit();
   return m.dump();
 }
 

@@ -26,4 +26,11 @@ done
 # One row per trial in trials.csv (a header and two trials).
 rows=$(wc -l <"$out/trials.csv")
 ((rows == 3)) || { echo "bench_plots: trials.csv has $rows lines, expected 3" >&2; exit 1; }
+# The machine block names the commit the binary was built from (read at build time, so a
+# rebuild after a commit says the new one).
+src=$(cd "$(dirname "$0")/../.." && pwd)
+if want=$(git -C "$src" describe --always --dirty --abbrev=7 2>/dev/null); then
+  got=$(grep -o '"commit": *"[^"]*"' "$out/results.json" | sed 's/.*: *"\(.*\)"/\1/')
+  [ "$got" = "$want" ] || { echo "bench_plots: results.json names commit '$got', the build is of '$want'" >&2; exit 1; }
+fi
 echo "bench_plots: ok"
