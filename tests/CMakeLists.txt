@@ -6,6 +6,7 @@ add_subdirectory(track)
 add_subdirectory(map)
 add_subdirectory(control)
 add_subdirectory(plan)
+add_subdirectory(system)
 add_subdirectory(bench)
 # find_package(dynfly) from an installed tree (skipped under sanitizers: the consumer is not instrumented).
 if(NOT DYNFLY_SANITIZE)

@@ -120,6 +120,10 @@ Status Navigator::OnOdometry(const Odometry& odom) {
   if (!std::isfinite(odom.t_s) || !odom.T_WB.AllFinite() || !odom.v_WB_W.allFinite()) {
     return Status::Invalid("odometry: non-finite time, pose or velocity");
   }
+  if (!odom.T_WB.HasUnitRotation()) {
+    return Status::Invalid("odometry: the pose's quaternion has norm " + FormatFieldValue(odom.T_WB.q.norm()) +
+                           ", not 1 (not a rotation)");
+  }
   if (has_odom_ && odom.t_s < odom_.t_s) {
     return Status::Invalid("odometry: time went backwards (" + FormatFieldValue(odom.t_s) + " < " + FormatFieldValue(odom_.t_s) + ")");
   }
@@ -137,6 +141,10 @@ Status Navigator::OnFrame(const PointCloud& cloud, const Pose& T_WS, const std::
   };
   if (!has_odom_) return refuse(Status::Invalid("frame before the first odometry"));
   if (!T_WS.AllFinite()) return refuse(Status::Invalid("frame: non-finite sensor pose"));
+  if (!T_WS.HasUnitRotation()) {
+    return refuse(Status::Invalid("frame: the sensor pose's quaternion has norm " + FormatFieldValue(T_WS.q.norm()) +
+                                  ", not 1 (not a rotation)"));
+  }
   const bool oracle = options_.planner == Planner::kDynIpcOracle;
   if (oracle && (truth_dynamic == nullptr || truth_tracks == nullptr || truth_dynamic->size() != cloud.size())) {
     return refuse(Status::Invalid("dynipc-oracle needs per-point truth labels and true object states with every frame"));

@@ -933,9 +933,9 @@ void ExpectRefused(const Status& s, const FrameLabels& labels, const char* word)
 
 TEST(DetectorInput, RefusedStampsAndPosesLeaveTheStateUnchanged) {
   // Every fifth frame is preceded by a repeated stamp, a stamp going backwards, non-finite
-  // stamps, non-finite poses and a pose beyond 1e5 m, all at the next frame's stamp where
-  // possible: each is refused, and the labels of the valid frames equal those of a detector that
-  // never saw the bad calls.
+  // stamps, non-finite poses, a pose beyond 1e5 m and one whose quaternion is not of unit
+  // norm, all at the next frame's stamp where possible: each is refused, and the labels of the
+  // valid frames equal those of a detector that never saw the bad calls.
   const int frames = kReferenceFrames;
   const Recorded& ref = CrossingBallReference();
   ASSERT_EQ(ref.frames.size(), static_cast<std::size_t>(frames));
@@ -971,6 +971,10 @@ TEST(DetectorInput, RefusedStampsAndPosesLeaveTheStateUnchanged) {
       far.p.y() = 2e5;
       bad = Junk();
       ExpectRefused(det.Detect(t, far, points, bad), bad, "pose");
+      Pose scaled = T_WS;  // finite, but its quaternion is no rotation
+      scaled.q.coeffs() *= 1.01;
+      bad = Junk();
+      ExpectRefused(det.Detect(t, scaled, points, bad), bad, "quaternion");
       EXPECT_EQ(det.stats().frames, frames_before);
     }
     FrameLabels labels;

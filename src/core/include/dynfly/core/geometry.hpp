@@ -5,6 +5,8 @@
 // A pose T_AB maps coordinates in B to coordinates in A: p_A = T_AB * p_B.
 #pragma once
 
+#include <cmath>
+
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
@@ -38,6 +40,9 @@ struct Pose {
   // Row-major 3x4 [R | p], the KITTI poses.txt layout.
   Eigen::Matrix<double, 3, 4> Matrix3x4() const;
   bool AllFinite() const { return p.allFinite() && q.coeffs().allFinite(); }
+  // q is a rotation: its norm is 1 within tolerance. The constructors normalize; a q set
+  // directly (the members are public) may not be, and q.toRotationMatrix() would then scale.
+  bool HasUnitRotation(double tolerance = 1e-6) const { return std::abs(q.norm() - 1.0) <= tolerance; }
   // Yaw of the body x axis projected on the world xy plane [rad].
   double Yaw() const;
 };

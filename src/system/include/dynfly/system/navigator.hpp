@@ -74,8 +74,9 @@ struct StageTimes {
 struct NavigatorStats {
   std::uint64_t frames = 0, ticks = 0, replans = 0, astar_failures = 0, holds = 0;
   std::uint64_t qp_failures = 0;        // ticks whose command did not come from a QP of the tick (fallback or hold)
-  std::uint64_t corridor_narrowed =
-      0;  // ticks flown on the QP with the robot's polytope only after the corridor QP failed
+  // Ticks flown on the QP with the robot's polytope only (moved out where the robot cannot stop
+  // before it) after the corridor QP failed.
+  std::uint64_t corridor_narrowed = 0;
   std::uint64_t corridor_drops = 0;     // ticks flown on the QP without corridor after the corridor QP failed
   std::uint64_t refused_frames = 0;
   std::string last_error;               // the last refused input
@@ -88,7 +89,8 @@ class Navigator {
   ~Navigator();
 
   void SetGoal(const Eigen::Vector3d& goal_W);
-  // The latest odometry (pose, velocity at its time). Refused if not finite or going back.
+  // The latest odometry (pose, velocity at its time). Refused if not finite, not a rotation
+  // (quaternion norm off 1 by more than 1e-6) or going back.
   Status OnOdometry(const Odometry& odom);
   // One sensor frame: points in S, T_WS the sensor pose at the stamp. For dynipc-oracle the
   // caller passes per-point truth labels (truth_dynamic, aligned with the points) and the true

@@ -1,0 +1,114 @@
+// The Navigator's input contract: bad odometry and frames are refused with a message naming what
+// is wrong and leave the state as it was; the back end never emits a non-finite command.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <string>
+
+#include "dynfly/system/navigator.hpp"
+
+namespace dynfly::system {
+namespace {
+
+constexpr double kNan = std::numeric_limits<double>::quiet_NaN();
+
+bool Mentions(const Status& s, const std::string& word) {
+  return !s.ok() && s.message().find(word) != std::string::npos;
+}
+
+Odometry At(double t_s, const Eigen::Vector3d& p = Eigen::Vector3d(0.0, 0.0, 1.5)) {
+  Odometry o;
+  o.t_s = t_s;
+  o.T_WB = Pose::FromXyzRpy(p, 0.0, 0.0, 0.0);
+  return o;
+}
+
+PointCloud Wall(double stamp_s) {
+  PointCloud c;
+  c.stamp_s = stamp_s;
+  for (int i = 0; i < 20; ++i) {
+    for (int j = 0; j < 10; ++j) c.points.push_back(Point{4.0F, -1.0F + 0.1F * i, -0.5F + 0.1F * j, 0.0F});
+  }
+  return c;
+}
+
+bool Finite(const RateThrustCommand& c) { return c.AllFinite(); }
+
+TEST(NavigatorInput, BadOdometryIsRefusedAndChangesNothing) {
+  Navigator nav(NavigatorOptions{});
+  nav.SetGoal({10.0, 0.0, 1.5});
+  ASSERT_TRUE(nav.OnOdometry(At(1.0)).ok());
+  const Eigen::Vector3i window = nav.map().window_min();
+  Odometry nan_t = At(kNan);
+  EXPECT_TRUE(Mentions(nav.OnOdometry(nan_t), "non-finite"));
+  Odometry nan_p = At(1.1);
+  nan_p.T_WB.p.y() = kNan;
+  EXPECT_TRUE(Mentions(nav.OnOdometry(nan_p), "non-finite"));
+  Odometry nan_v = At(1.1);
+  nan_v.v_WB_W.z() = kNan;
+  EXPECT_TRUE(Mentions(nav.OnOdometry(nan_v), "non-finite"));
+  Odometry scaled = At(1.1, {30.0, 30.0, 1.5});  // a quaternion of norm 2 is no rotation
+  scaled.T_WB.q.coeffs() *= 2.0;
+  const Status s = nav.OnOdometry(scaled);
+  EXPECT_TRUE(Mentions(s, "quaternion")) << s.message();
+  EXPECT_TRUE(Mentions(s, "2")) << "names the norm: " << s.message();
+  EXPECT_TRUE(Mentions(nav.OnOdometry(At(0.5, {30.0, 30.0, 1.5})), "backwards"));
+  // The refused measurements (30 m away) left the map's window where the last good one put it.
+  EXPECT_EQ(nav.map().window_min(), window);
+  EXPECT_TRUE(Finite(nav.Tick(1.05)));
+  ASSERT_TRUE(nav.OnOdometry(At(1.2, {30.0, 30.0, 1.5})).ok());
+  EXPECT_NE(nav.map().window_min(), window) << "a good one 30 m away does move it";
+}
+
+TEST(NavigatorInput, BadFramesAreRefusedCountedAndNamed) {
+  Navigator nav(NavigatorOptions{});
+  nav.SetGoal({10.0, 0.0, 1.5});
+  const Pose T_WS = Pose::FromXyzRpy({0.1, 0.0, 1.55}, 0.0, 0.0, 0.0);
+  EXPECT_TRUE(Mentions(nav.OnFrame(Wall(0.0), T_WS), "before the first odometry"));
+  ASSERT_TRUE(nav.OnOdometry(At(0.0)).ok());
+  Pose nan_pose = T_WS;
+  nan_pose.p.x() = kNan;
+  EXPECT_TRUE(Mentions(nav.OnFrame(Wall(0.0), nan_pose), "non-finite"));
+  Pose scaled = T_WS;
+  scaled.q.coeffs() *= 0.5;
+  const Status s = nav.OnFrame(Wall(0.0), scaled);
+  EXPECT_TRUE(Mentions(s, "quaternion")) << s.message();
+  EXPECT_EQ(nav.stats().refused_frames, 3u);
+  EXPECT_EQ(nav.stats().last_error, s.message());
+  EXPECT_EQ(nav.stats().frames, 0u);
+  // A good frame after them is taken.
+  ASSERT_TRUE(nav.OnFrame(Wall(0.0), T_WS).ok()) << nav.stats().last_error;
+  EXPECT_EQ(nav.stats().frames, 1u);
+  EXPECT_TRUE(Finite(nav.Tick(0.01)));
+  // The same stamp again: the detector refuses it, and the Navigator counts it.
+  EXPECT_TRUE(Mentions(nav.OnFrame(Wall(0.0), T_WS), "stamp"));
+  EXPECT_EQ(nav.stats().refused_frames, 4u);
+  EXPECT_EQ(nav.stats().frames, 1u);
+}
+
+TEST(NavigatorInput, TheBackEndNeverEmitsANonFiniteCommand) {
+  Navigator nav(NavigatorOptions{});
+  const NavigatorOptions& o = nav.options();
+  // No odometry yet, and a non-finite time: hover thrust, zero rates.
+  for (const double t : {0.0, kNan, std::numeric_limits<double>::infinity()}) {
+    const RateThrustCommand c = nav.Tick(t);
+    ASSERT_TRUE(Finite(c));
+    EXPECT_NEAR(c.thrust_n, o.mass_kg * kGravityMps2, 1e-9);
+    EXPECT_EQ(c.w_cmd_B.norm(), 0.0);
+  }
+  // Flying towards a goal: every command finite and within the thrust and rate limits.
+  nav.SetGoal({10.0, 0.0, 1.5});
+  for (int k = 0; k < 50; ++k) {
+    const double t = 0.01 * k;
+    ASSERT_TRUE(nav.OnOdometry(At(t)).ok());
+    const RateThrustCommand c = nav.Tick(t);
+    ASSERT_TRUE(Finite(c));
+    EXPECT_GE(c.thrust_n, 0.0);
+    EXPECT_LE(c.thrust_n, o.max_thrust_n + 1e-9);
+    EXPECT_LE(c.w_cmd_B.cwiseAbs().maxCoeff(), o.max_body_rate_radps + 1e-9);
+  }
+}
+
+}  // namespace
+}  // namespace dynfly::system
