@@ -571,4 +571,18 @@ MpcResult Mpc::Solve(const MpcInput& in) {
   return r;
 }
 
+double StoppingDistance(double v, double a, double max_acc, double max_jerk) {
+  if (!(max_acc > 0.0) || !(max_jerk > 0.0) || !std::isfinite(v) || !std::isfinite(a)) return 0.0;
+  constexpr double kDt = 1e-3;
+  double x = 0.0;
+  double farthest = 0.0;
+  for (int i = 0; i < 1000000 && (v > 0.0 || a > 0.0); ++i) {
+    a = std::max(a - max_jerk * kDt, -max_acc);
+    v += a * kDt;
+    x += v * kDt;
+    farthest = std::max(farthest, x);
+  }
+  return farthest;
+}
+
 }  // namespace dynfly::control

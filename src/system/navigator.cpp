@@ -31,22 +31,6 @@ void SetCorridorRows(const plan::Polytope* poly, std::vector<control::HalfSpace>
   for (const plan::HalfSpace& h : poly->planes) rows.push_back({h.n, h.d});
 }
 
-// How far a point moving at w (m/s) with acceleration alpha along a direction still travels
-// along it under maximal braking (jerk -max_jerk until the deceleration is max_acc, then held
-// until it stops); 0 when it does not move that way. Integrated in 1 ms steps: O(w / max_acc).
-double StoppingDistance(double w, double alpha, double max_acc, double max_jerk) {
-  constexpr double kDt = 1e-3;
-  double x = 0.0;
-  double farthest = 0.0;
-  for (int i = 0; i < 100000 && (w > 0.0 || alpha > 0.0); ++i) {
-    alpha = std::max(alpha - max_jerk * kDt, -max_acc);
-    w += alpha * kDt;
-    x += w * kDt;
-    farthest = std::max(farthest, x);
-  }
-  return farthest;
-}
-
 // The rows of `poly` with each half-space moved out, where needed, to where the robot at p with
 // velocity v and acceleration a can still stop along its normal, plus `margin`. max_acc and
 // max_jerk are magnitudes the MPC's per-axis limits allow along any unit direction. Returns
@@ -57,7 +41,7 @@ bool StoppableRows(const plan::Polytope& poly, const Eigen::Vector3d& p, const E
   rows.clear();
   bool moved = false;
   for (const plan::HalfSpace& h : poly.planes) {
-    const double reach = h.n.dot(p) + StoppingDistance(h.n.dot(v), h.n.dot(a), max_acc, max_jerk) + margin;
+    const double reach = h.n.dot(p) + control::StoppingDistance(h.n.dot(v), h.n.dot(a), max_acc, max_jerk) + margin;
     moved = moved || reach > h.d;
     rows.push_back({h.n, std::max(h.d, reach)});
   }

@@ -539,3 +539,43 @@ TEST(Mpc, DumpsEveryQpInTheJsonFormat) {
 
 }  // namespace
 }  // namespace dynfly::control
+
+namespace dynfly::control {
+namespace {
+
+// Closed forms of maximal braking (jerk J down to deceleration A, then A): from v at rest
+// acceleration, either the jerk phase stops it (v <= A^2 / 2J: t = sqrt(2v/J), x = v t - J t^3/6)
+// or it reaches A at t1 = A/J and brakes on from v1 = v - A^2/2J over v1^2 / 2A.
+double ClosedFormStop(double v, double A, double J) {
+  if (v <= A * A / (2.0 * J)) {
+    const double t = std::sqrt(2.0 * v / J);
+    return v * t - J * t * t * t / 6.0;
+  }
+  const double t1 = A / J;
+  const double v1 = v - J * t1 * t1 / 2.0;
+  return v * t1 - J * t1 * t1 * t1 / 6.0 + v1 * v1 / (2.0 * A);
+}
+
+TEST(StoppingDistance, MatchesTheClosedFormOfMaximalBraking) {
+  const double A = kGravityMps2;
+  const double J = 20.0;
+  for (const double v : {0.1, 0.5, 1.0, 2.0, 2.4, 3.0, 5.0, 7.0}) {
+    SCOPED_TRACE("v = " + std::to_string(v));
+    EXPECT_NEAR(StoppingDistance(v, 0.0, A, J), ClosedFormStop(v, A, J), v * 1e-3 + 1e-6);
+  }
+  // Already decelerating at A: v^2 / 2A exactly (up to the step).
+  EXPECT_NEAR(StoppingDistance(3.0, -A, A, J), 9.0 / (2.0 * A), 3e-3);
+  // Accelerating outwards costs distance: the jerk must first bring the acceleration to zero.
+  EXPECT_GT(StoppingDistance(2.0, 5.0, A, J), ClosedFormStop(2.0, A, J) + 0.3);
+  // Moving inwards, or at rest: nothing to stop, unless it is accelerating outwards.
+  EXPECT_EQ(StoppingDistance(-2.0, 0.0, A, J), 0.0);
+  EXPECT_EQ(StoppingDistance(0.0, -1.0, A, J), 0.0);
+  EXPECT_GT(StoppingDistance(0.0, 4.0, A, J), 0.0);
+  EXPECT_EQ(StoppingDistance(-1.0, 4.0, A, J), 0.0) << "the outward acceleration dies before the velocity turns";
+  // Bad limits or state: 0, never a hang or a NaN.
+  EXPECT_EQ(StoppingDistance(2.0, 0.0, 0.0, J), 0.0);
+  EXPECT_EQ(StoppingDistance(std::numeric_limits<double>::quiet_NaN(), 0.0, A, J), 0.0);
+}
+
+}  // namespace
+}  // namespace dynfly::control

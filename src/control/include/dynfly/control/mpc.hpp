@@ -162,6 +162,13 @@ struct MpcResult {
   double cost = 0.0;                // J of this tick's plan (QP objective + constant); NaN if no solution
 };
 
+// How far a point moving at v (m/s) with acceleration a along one direction still travels
+// along it under maximal braking: jerk -max_jerk until the deceleration is max_acc, then held
+// until it stops (the MPC's model with its jerk and acceleration limits); 0 when it does not
+// move that way. Integrated in 1 ms steps, O((v + a) / max_acc / 1 ms); within v * 1 ms of the
+// closed form.
+double StoppingDistance(double v, double a, double max_acc, double max_jerk);
+
 class Mpc {
  public:
   explicit Mpc(const MpcOptions& options = {});  // throws dynfly::Error on invalid options
