@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "dynfly/core/options.hpp"
+
 namespace dynfly {
 
 Pose Pose::FromXyzRpy(const Eigen::Vector3d& xyz, double roll, double pitch, double yaw) {
@@ -25,6 +27,12 @@ double Pose::Yaw() const {
 
 Pose Interpolate(const Pose& a, const Pose& b, double alpha) {
   return Pose(a.q.slerp(alpha, b.q), (1.0 - alpha) * a.p + alpha * b.p);
+}
+
+Status CheckUnitRotation(const Pose& T, const std::string& what) {
+  if (T.HasUnitRotation()) return Status::Ok();
+  return Status::Invalid(what + ": its quaternion has norm " + FormatFieldValue(T.q.norm()) +
+                         ", not 1 (not a unit quaternion, so not a rotation)");
 }
 
 }  // namespace dynfly

@@ -586,10 +586,7 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
   if (!T_WS.AllFinite() || T_WS.p.cwiseAbs().maxCoeff() > kMaxAbsCoordinateM) {
     return Status::Invalid("sensor pose at " + FormatFieldValue(stamp_s) + " s is not finite or farther than 1e5 m");
   }
-  if (!T_WS.HasUnitRotation()) {
-    return Status::Invalid("sensor pose at " + FormatFieldValue(stamp_s) + " s: its quaternion has norm " +
-                           FormatFieldValue(T_WS.q.norm()) + ", not 1 (not a rotation)");
-  }
+  if (Status s = CheckUnitRotation(T_WS, "sensor pose at " + FormatFieldValue(stamp_s) + " s"); !s.ok()) return s;
   m.last_stamp_s = stamp_s;
   ++stats_.frames;
   const std::uint32_t serial = m.serial++;

@@ -104,10 +104,7 @@ Status Navigator::OnOdometry(const Odometry& odom) {
   if (!std::isfinite(odom.t_s) || !odom.T_WB.AllFinite() || !odom.v_WB_W.allFinite()) {
     return Status::Invalid("odometry: non-finite time, pose or velocity");
   }
-  if (!odom.T_WB.HasUnitRotation()) {
-    return Status::Invalid("odometry: the pose's quaternion has norm " + FormatFieldValue(odom.T_WB.q.norm()) +
-                           ", not 1 (not a rotation)");
-  }
+  if (Status s = CheckUnitRotation(odom.T_WB, "odometry: the pose"); !s.ok()) return s;
   if (has_odom_ && odom.t_s < odom_.t_s) {
     return Status::Invalid("odometry: time went backwards (" + FormatFieldValue(odom.t_s) + " < " + FormatFieldValue(odom_.t_s) + ")");
   }
@@ -125,10 +122,7 @@ Status Navigator::OnFrame(const PointCloud& cloud, const Pose& T_WS, const std::
   };
   if (!has_odom_) return refuse(Status::Invalid("frame before the first odometry"));
   if (!T_WS.AllFinite()) return refuse(Status::Invalid("frame: non-finite sensor pose"));
-  if (!T_WS.HasUnitRotation()) {
-    return refuse(Status::Invalid("frame: the sensor pose's quaternion has norm " + FormatFieldValue(T_WS.q.norm()) +
-                                  ", not 1 (not a rotation)"));
-  }
+  if (Status s = CheckUnitRotation(T_WS, "frame: the sensor pose"); !s.ok()) return refuse(s);
   const bool oracle = options_.planner == Planner::kDynIpcOracle;
   if (oracle && (truth_dynamic == nullptr || truth_tracks == nullptr || truth_dynamic->size() != cloud.size())) {
     return refuse(Status::Invalid("dynipc-oracle needs per-point truth labels and true object states with every frame"));
@@ -315,7 +309,9 @@ RateThrustCommand Navigator::Tick(double t_s) {
     // the robot cannot stop before moved out to where it can.
     const plan::Polytope& own = corridor_.polytopes[0];
     bool moved = false;
-    if (options_.corridor_retry_stoppable) {
+    if (!options_.corridor_retry_narrow) {
+      own_rows_.clear();  // only the drop level follows
+    } else if (options_.corridor_retry_stoppable) {
       const control::MpcOptions& m = options_.mpc;
       const double max_acc =
           std::min({m.max_acceleration_xy_mps2, m.max_acceleration_up_mps2, m.max_acceleration_down_mps2});

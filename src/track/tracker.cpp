@@ -243,8 +243,7 @@ Status Tracker::Update(double t_s, const std::vector<Eigen::Vector3f>& dynamic_p
   if (sensor_origin_W != nullptr && !sensor_origin_W->allFinite()) return Status::Invalid("tracker: sensor origin is not finite");
   if (view != nullptr) {
     if (!view->T_WS.AllFinite()) return Status::Invalid("tracker: the sensor view's pose is not finite");
-    if (!view->T_WS.HasUnitRotation())
-      return Status::Invalid("tracker: the sensor view's rotation is not a unit quaternion");
+    if (Status s = CheckUnitRotation(view->T_WS, "tracker: the sensor view's pose"); !s.ok()) return s;
     const Status fov = view->fov.Validate();
     if (!fov.ok()) return Status::Invalid("tracker: the sensor view's " + fov.message());
   }

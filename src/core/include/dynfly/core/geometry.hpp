@@ -6,9 +6,12 @@
 #pragma once
 
 #include <cmath>
+#include <string>
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+
+#include "dynfly/core/status.hpp"
 
 namespace dynfly {
 
@@ -46,6 +49,11 @@ struct Pose {
   // Yaw of the body x axis projected on the world xy plane [rad].
   double Yaw() const;
 };
+
+// Ok when T.HasUnitRotation(); otherwise an invalid Status "<what>: its quaternion has norm N,
+// not 1 (not a unit quaternion, so not a rotation)", the refusal every stage that takes a pose
+// gives.
+Status CheckUnitRotation(const Pose& T, const std::string& what);
 
 // Linear interpolation of translation and slerp of rotation; alpha in [0, 1].
 Pose Interpolate(const Pose& a, const Pose& b, double alpha);
