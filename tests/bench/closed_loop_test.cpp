@@ -4,6 +4,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <utility>
 
 #include "dynfly/bench/campaign.hpp"
 #include "dynfly/bench/replay.hpp"
@@ -205,10 +206,11 @@ TEST(ClosedLoop, AFailingTrialReportsItsReasonAndTheReplayIsComplete) {
   EXPECT_EQ(r.outcome, sim::Outcome::kTimeout);
   EXPECT_NE(r.reason.find("1.5"), std::string::npos) << r.reason;
   std::ifstream in(replay.path());
-  std::string line, first, last;
+  std::string line, first, before_end, last;
   int lines = 0;
   while (std::getline(in, line)) {
     if (lines++ == 0) first = line;
+    before_end = std::move(last);
     last = line;
   }
   EXPECT_NE(first.find("\"type\":\"header\""), std::string::npos);
@@ -218,15 +220,6 @@ TEST(ClosedLoop, AFailingTrialReportsItsReasonAndTheReplayIsComplete) {
   // Every frame the Navigator processed has its record, the one of the trial's final period
   // (1.5 s: camera frame 45, no tick after it) too, without a command.
   EXPECT_EQ(replay.records(), r.nav.frames);
-  const std::string before_end = [&] {
-    std::ifstream again(replay.path());
-    std::string l, prev, cur;
-    while (std::getline(again, l)) {
-      prev = cur;
-      cur = l;
-    }
-    return prev;
-  }();
   EXPECT_NE(before_end.find("\"frame_t\":1.5"), std::string::npos) << before_end.substr(0, 200);
   EXPECT_EQ(before_end.find("\"cmd\""), std::string::npos);
   EXPECT_THROW(RunTrial(scene, TrialOptions{system::Planner::kDynIpc, 1, 0.01, "fast", {}}), Error);
