@@ -32,6 +32,8 @@ inline float FastAtan2(float y, float x) {
   return y < 0.0F ? -r : r;
 }
 
+constexpr std::uint16_t kAlwaysSeenMs = 65535;
+
 // One point stored in a depth image.
 struct StoredPoint {
   float range_m = 0.0F;    // from the image's viewpoint
@@ -40,11 +42,14 @@ struct StoredPoint {
   float rate3_mps = 0.0F;  // test 3 chain: approaching range rate of the last link
   std::int32_t next = -1;  // next point of the same pixel
   std::int32_t pixel = 0;
-  std::uint32_t frame = 0;  // serial of the frame it came from
+  std::uint16_t frame = 0;               // serial of the frame it came from, modulo 2^16 (an image holds far fewer)
+  std::uint16_t age_ms = kAlwaysSeenMs;  // how long its surface had been seen at capture (kAlwaysSeenMs: always)
   std::uint8_t is_static = 1;
   std::uint8_t chain2 = 0;
   std::uint8_t chain3 = 0;
-  std::uint8_t pad = 0;
+  std::uint8_t persistent = 1;  // age_ms reached static_persist_s (see the options)
+
+  float SinceRel() const { return t_rel_s - 1e-3F * static_cast<float>(age_ms); }  // first seen, image time
 };
 static_assert(sizeof(StoredPoint) == 32);
 
@@ -65,6 +70,7 @@ struct PendingPoint {
   std::uint8_t chain2 = 0;
   std::uint8_t chain3 = 0;
   std::uint8_t suspect = 0;  // occluded some image's static background without being labelled dynamic
+  float since_s = 0.0F;      // first-seen time of its surface minus its capture time (<= 0; -inf: always)
 };
 
 struct PendingFrame {
@@ -252,6 +258,7 @@ DetectorOptions DetectorOptions::Preset(const std::string& name) {
     o.enter_max_m = 0.3;
     o.k_depth_per_m = 0.03;
     o.hold_suspects = true;  // measured: keeps undetected objects out of the static map (LiDAR: its sparse pixels make it harmful)
+    o.static_persist_s = 0.5;  // measured on flown recordings (docs/detect.md); no gain on the Mid-360
     o.free_space_range_m = 10.0;
     // Free space has no surface noise: the margin is the point's own (3 sigma at 10 m).
     o.free_margin_m = 0.3;
@@ -320,6 +327,8 @@ Status DetectorOptions::Validate() const {
       InRange("free_vfov_deg", free_vfov_deg, 0.0, 179.0),
       InRange("free_el_min_deg", free_el_min_deg, -90.0, 90.0),
       InRange("free_el_max_deg", free_el_max_deg, -90.0, 90.0),
+      InRange("static_persist_s", static_persist_s, 0.0, 60.0),
+      NonNegative("persist_tol_m", persist_tol_m),
       InRange("occluded_map_thr1", occluded_map_thr1, 1, max_depth_images),
       NonNegative("map_cons_depth1_m", map_cons_depth1_m),
       NonNegative("map_cons_rad1", map_cons_rad1),
@@ -381,26 +390,61 @@ Status DetectorOptions::Validate() const {
 
 namespace {
 
-// Pixel i of `img` holds a static point within tol of range d.
-bool SeenStatic(const DepthImage& img, std::size_t i, float d, float tol) {
+// Pixel i of `img` holds a static point within tol of range d (a persistent one if asked).
+bool SeenStatic(const DepthImage& img, std::size_t i, float d, float tol, bool persistent_only = false) {
   if (img.static_min[i] > d + tol || img.static_max[i] < d - tol) return false;
   for (std::int32_t k = img.head[i]; k >= 0; k = img.points[static_cast<std::size_t>(k)].next) {
     const StoredPoint& q = img.points[static_cast<std::size_t>(k)];
-    if (q.is_static != 0 && std::fabs(q.range_m - d) <= tol) return true;
+    if (q.is_static != 0 && std::fabs(q.range_m - d) <= tol && (!persistent_only || q.persistent != 0)) return true;
   }
   return false;
 }
 
 // Some static point of `img` within the angular window of (col, row) lies within tol of range d.
+// `persistent_beyond_3x3`: beyond the 3x3 pixels around (col, row) only persistent points count.
 bool ConsistentWithStatic(const ImageGeometry& geo, const DepthImage& img, const Pixel& px, float tol, float rad,
-                          float dis) {
+                          float dis, bool persistent_beyond_3x3 = false) {
   const float half = std::max(dis / px.range_m, rad);
   const int hw = geo.HalfWindow(half, geo.hres);
   const int vw = geo.HalfWindow(half, geo.vres);
   const float d = px.range_m;
-  const auto match = [&](int i) { return SeenStatic(img, static_cast<std::size_t>(i), d, tol); };
+  const int width = geo.width;
+  const auto match = [&](int i) {
+    const int dc = std::abs(i % width - px.col);
+    const bool near =
+        !persistent_beyond_3x3 || (std::abs(i / width - px.row) <= 1 && (dc <= 1 || (geo.wrap && width - dc <= 1)));
+    return SeenStatic(img, static_cast<std::size_t>(i), d, tol, !near);
+  };
   // The point's own pixel first: a static point usually matches there.
   return match(px.row * geo.width + px.col) || geo.ForWindow(px.col, px.row, hw, vw, match);
+}
+
+// The first-seen time of the surface at range d in pixel i of `img`, relative to the image's
+// opening stamp: that of the pixel's newest static point within tol of d (each passed its
+// surface's time on, so the first match is enough: scanning for the oldest cost 20 % more
+// detector time for no gain); NaN when there is none.
+float SurfaceSinceRel(const DepthImage& img, std::size_t i, float d, float tol) {
+  constexpr float kNone = std::numeric_limits<float>::quiet_NaN();
+  if (img.static_min[i] > d + tol || img.static_max[i] < d - tol) return kNone;
+  for (std::int32_t k = img.head[i]; k >= 0; k = img.points[static_cast<std::size_t>(k)].next) {
+    const StoredPoint& q = img.points[static_cast<std::size_t>(k)];
+    if (q.is_static != 0 && std::fabs(q.range_m - d) <= tol) return q.SinceRel();
+  }
+  return kNone;
+}
+
+// The first-seen time, minus t_p, of the surface of a point captured at t_p that lies at range d
+// in pixel `px` (-1: none) of `newest`, the newest image (nullptr: none yet): inherited from
+// the static points there within tol of d; 0 (new) where the image saw something else there or
+// free space; -inf where it had no view (no image yet, out of its field of view), as nothing
+// says such a surface is new.
+float SurfaceSince(const ImageGeometry& geo, const DepthImage* newest, std::int32_t px, float d, double t_p,
+                   float tol) {
+  if (newest == nullptr || px < 0) return -kInf;
+  const auto u = static_cast<std::size_t>(px);
+  const float since = SurfaceSinceRel(*newest, u, d, tol);
+  if (!std::isnan(since)) return std::min(0.0F, static_cast<float>(newest->open_s - t_p) + since);
+  return newest->count[u] > 0 || geo.in_view[u] != 0 ? 0.0F : -kInf;
 }
 
 // q lies on a surface of its own frame, not at a depth edge: no same-frame neighbour differs in
@@ -604,6 +648,7 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
     const auto max_pix = static_cast<std::uint8_t>(options_.max_pixel_points);
     const std::size_t capacity = static_cast<std::size_t>(options_.max_points_per_image);
     const float base_rel = static_cast<float>(f.stamp_s - img->open_s);
+    const auto persist = static_cast<float>(options_.static_persist_s);
     for (const PendingPoint& p : f.points) {
       const Pixel px = m.geo.Project(img->R_IW * p.p_W + img->t_IW);
       if (!px.ok) continue;
@@ -619,10 +664,12 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
       s.rate3_mps = p.rate3_mps;
       s.next = img->head[idx];
       s.pixel = static_cast<std::int32_t>(idx);
-      s.frame = f.serial;
+      s.frame = static_cast<std::uint16_t>(f.serial);
       s.is_static = p.is_static;
       s.chain2 = p.chain2;
       s.chain3 = p.chain3;
+      s.age_ms = static_cast<std::uint16_t>(std::min(-1e3F * p.since_s + 0.5F, static_cast<float>(kAlwaysSeenMs)));
+      s.persistent = -p.since_s >= persist ? 1 : 0;
       img->head[idx] = static_cast<std::int32_t>(img->points.size());
       img->points.push_back(s);
       ++img->count[idx];
@@ -680,6 +727,7 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
   const float max_r = static_cast<float>(options_.max_range_m);
   const int thr1 = options_.occluded_map_thr1;
   const bool free_space = m.geo.free_range > 0.0F;
+  const bool persistence = options_.static_persist_s > 0.0;
   for (std::size_t i = 0; i < n; ++i) {
     const Point& pt = points_S[i];
     const Eigen::Vector3f p_S(pt.x, pt.y, pt.z);
@@ -716,11 +764,15 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
         // lies near it. One vote makes p a suspect; occlusion alone does not, or a surface seen
         // at a grazing angle, whose pixels mix it with the background beyond, holds its own
         // points out of the static map and makes the next frame's points occlude even more.
-        const bool vote = OccludesStatic(m.geo, *v.img, px, options_, free_space && k > 0) &&
-                          !ConsistentWithStatic(m.geo, *v.img, px, static_cast<float>(options_.map_cons_depth1_m),
-                                                static_cast<float>(options_.map_cons_rad1),
-                                                static_cast<float>(options_.map_cons_dis1_m));
-        suspect = suspect || vote;
+        // With persistence, a vote that only young static points would have stopped fires but
+        // makes no suspect: holding such points out would repeat that cascade on new surfaces.
+        const auto consistent = [&](bool persistent_only) {
+          return ConsistentWithStatic(m.geo, *v.img, px, static_cast<float>(options_.map_cons_depth1_m),
+                                      static_cast<float>(options_.map_cons_rad1),
+                                      static_cast<float>(options_.map_cons_dis1_m), persistent_only);
+        };
+        const bool vote = OccludesStatic(m.geo, *v.img, px, options_, free_space && k > 0) && !consistent(persistence);
+        suspect = suspect || (vote && (!persistence || !consistent(false)));
         if (vote && ++votes >= thr1) {
           fired = 1;
           break;
@@ -745,6 +797,12 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
       }
     }
     pp.suspect = (suspect && options_.hold_suspects) ? 1 : 0;
+    if (persistence) {
+      // A point that fired is new where it is; the others inherit.
+      pp.since_s = fired != 0 ? 0.0F
+                              : SurfaceSince(m.geo, n_views > 0 ? views[0].img : nullptr, m.newest_pixel[i],
+                                             m.newest_range[i], t_p, static_cast<float>(options_.persist_tol_m));
+    }
     if (fired != 0) {
       labels.point_out[i] = PointLabel::kDynamic;
       labels.test[i] = static_cast<std::uint8_t>(fired);

@@ -634,6 +634,47 @@ TEST(DetectorFrameOut, APillarBeforeTheBallStaysStatic) {
   EXPECT_LT(pillar.FrameRate(), 2e-3);
 }
 
+// A ball revealed by parallax from behind a box the camera flies past: in every older image the
+// box stood in front of its first pixels, so no test can fire there and its first points are
+// stored static; as it moves on, those points were the static neighbours that made its next
+// points consistent with the static map. Returns the counts of the ball from t = 1.3 s (its
+// first points came out at 0.67 s) and of everything else.
+Counts BallRevealedBehindABox(double static_persist_s, Counts& rest) {
+  // The camera flies +x at 3 m/s from (0, 0, 1); a box 2-4 m ahead hides y < -0.4 at its far
+  // end; the ball (radius 0.4 m) 7 m ahead moves +y at 1 m/s from y = -2; a wall 12 m ahead.
+  Scene scene;
+  scene.objects.push_back(Box(1, {12.25, 0.0, 1.5}, {0.25, 8.0, 1.5}));
+  scene.objects.push_back(Box(3, {3.0, -0.7, 1.5}, {1.0, 0.3, 1.5}));
+  scene.objects.push_back(Sphere(2, {7.0, -2.0, 1.0}, 0.4, {0.0, 1.0, 0.0}));
+  DetectorOptions o = DetectorOptions::Preset("depth_camera");
+  o.static_persist_s = static_persist_s;
+  MovingPointDetector det(o);
+  Counts ball;
+  const PoseAt pose_at = [](double t) { return Pose::FromXyzRpy({3.0 * t, 0.0, 1.0}, 0.0, 0.0, 0.0); };
+  RunSequence(det, scene, Camera(), 30.0, 60, pose_at, 29,
+              [&](int, double t, const Frame& f, const FrameLabels& labels) {
+                if (t < 1.3) return;
+                for (std::size_t i = 0; i < f.points.size(); ++i) Add(f.truth[i] == 2 ? ball : rest, labels, i);
+              });
+  return ball;
+}
+
+TEST(DetectorPersistence, ABallRevealedBehindABoxIsNotItsOwnBackground) {
+  if (kSlowBuild) GTEST_SKIP() << kOptimizedOnly;
+  const double persist_s = DetectorOptions::Preset("depth_camera").static_persist_s;
+  ASSERT_GT(persist_s, 0.0);
+  Counts rest, rest_off;
+  const Counts ball = BallRevealedBehindABox(persist_s, rest);
+  const Counts ball_off = BallRevealedBehindABox(0.0, rest_off);
+  SCOPED_TRACE(Report("persistence on: ball " + Describe(ball) + "; rest " + Describe(rest) + " | off: ball " +
+                      Describe(ball_off) + "; rest " + Describe(rest_off)));
+  ASSERT_GT(ball.points, 20000);
+  EXPECT_GT(ball.FrameRate(), 0.9);
+  // Without persistence the ball's own first points hide much of it.
+  EXPECT_LT(ball_off.FrameRate(), ball.FrameRate() - 0.1);
+  EXPECT_LT(rest.FrameRate(), 2e-3);
+}
+
 // ---------------------------------------------------------------------------------------------
 // Free space at the edge of the range (depth camera, sky behind): the images before saw nothing
 // within 10 m along these rays. Runs the camera at pose_at over `scene` (no ground) and counts

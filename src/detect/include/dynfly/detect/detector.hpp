@@ -23,7 +23,11 @@
 //     d - enter_min_m and farther than d + margin; an empty pixel uses its 3x3 neighbourhood.
 //     The image votes if p occludes it and is not consistent with its static map (a static
 //     point within the angular window max(cons_dis / d, cons_rad) and within cons_depth in
-//     range). Dynamic with at least occluded_map_thr1 votes.
+//     range). Dynamic with at least occluded_map_thr1 votes. With static_persist_s > 0, a
+//     static point beyond the 3x3 pixels around p supports only if its surface had been seen
+//     that long at its place when captured (first-seen times are inherited from the newest
+//     image's static points at the same pixel and range), so an object stored static when first
+//     seen does not hide its own next points.
 //  2. Moving away (recursive "occluded by"), newest image only: d is beyond the max range of
 //     its pixel by more than m = min(occ_depth2_m, v_min2 * dt); p is inconsistent with the
 //     static map; an occluder q within occ_hor2/occ_ver2 has range < d - m and is not an edge
@@ -104,6 +108,14 @@ struct DetectorOptions {
   // and no static point of that image lies near it) stays out of the static map; ours (on for
   // the depth camera).
   bool hold_suspects = false;
+  // Persistence of static support (ours; 0: off). A stored static point supports the test-1
+  // consistency check of a point beyond its own 3x3 pixels only if its surface had been seen
+  // at its place for static_persist_s when it was captured: a point inherits the first-seen
+  // time of the newest image's static points within persist_tol_m of its range in its pixel,
+  // else it is new. An object stored static when first seen (out from behind a box) then does
+  // not hide its own leading edge from test 1 while it moves.
+  double static_persist_s = 0.0;
+  double persist_tol_m = 0.1;
   int occluded_map_thr1 = 2;           // votes needed; reference
   bool neighbour_fallback = true;      // empty pixel: use its 3x3 neighbourhood; reference
   double map_cons_depth1_m = 0.5;      // static map consistency: range tolerance; reference map_cons_depth_thr1
@@ -181,6 +193,9 @@ struct DetectorOptions {
     v("enter_max_m", s.enter_max_m, "m", "test 1: distance in front of the static background to occlude it");
     v("enter_min_m", s.enter_min_m, "m", "test 1: or static points this much nearer and others farther");
     v("k_depth_per_m", s.k_depth_per_m, "m/m", "test 1: growth of the occlusion margin with range");
+    v("static_persist_s", s.static_persist_s, "s",
+      "test 1: static support beyond 3x3 pixels must have been seen this long at its place; 0: off");
+    v("persist_tol_m", s.persist_tol_m, "m", "persistence: range tolerance of the same surface in the newest image");
     v("hold_suspects", s.hold_suspects, "-",
       "test 1: points with one vote (occluding some image's background, inconsistent with its static points) stay out "
       "of the static map");
