@@ -11,6 +11,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "dynfly/core/stats.hpp"
 #include "dynfly/core/time.hpp"
 
 #ifndef DYNFLY_BUILD_TYPE
@@ -39,8 +40,8 @@ Stat Summarize(std::vector<double> v) {
   double sum = 0;
   for (double x : v) sum += x;
   s.mean = sum / static_cast<double>(v.size());
-  s.median = v[v.size() / 2];
-  s.p99 = v[std::min(v.size() - 1, static_cast<std::size_t>(0.99 * static_cast<double>(v.size() - 1) + 0.5))];
+  s.median = QuantileOfSorted(v, 0.5);
+  s.p99 = QuantileOfSorted(v, 0.99);
   s.max = v.back();
   return s;
 }

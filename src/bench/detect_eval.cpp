@@ -5,7 +5,7 @@
 #include <map>
 #include <nlohmann/json.hpp>
 
-#include "dynfly/bench/track_eval.hpp"
+#include "dynfly/core/stats.hpp"
 #include "dynfly/core/time.hpp"
 #include "dynfly/io/sequence.hpp"
 

@@ -5,9 +5,10 @@
 #include <cstdio>
 #include <set>
 
-#include "dynfly/bench/detect_eval.hpp"
-#include "dynfly/core/time.hpp"
 #include <memory>
+#include "dynfly/bench/detect_eval.hpp"
+#include "dynfly/core/stats.hpp"
+#include "dynfly/core/time.hpp"
 #include "dynfly/io/sequence.hpp"
 
 namespace dynfly::bench {
@@ -45,16 +46,6 @@ ErrorStats Summarize(std::vector<double> e) {
 }
 
 }  // namespace
-
-double Quantile(std::vector<double> values, double q) {
-  if (values.empty()) return 0.0;
-  q = std::isfinite(q) ? std::clamp(q, 0.0, 1.0) : 0.5;
-  std::sort(values.begin(), values.end());
-  const double pos = q * static_cast<double>(values.size() - 1);
-  const std::size_t lo = static_cast<std::size_t>(std::floor(pos));
-  const std::size_t hi = std::min(lo + 1, values.size() - 1);
-  return values[lo] + (pos - static_cast<double>(lo)) * (values[hi] - values[lo]);
-}
 
 TrackEvalResult EvaluateTracking(const std::string& sequence_dir, const TrackEvalOptions& options) {
   if (options.labels != "truth" && options.labels != "detector") {

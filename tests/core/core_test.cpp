@@ -1,8 +1,10 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <random>
+#include <vector>
 
 #include "dynfly/core/field_of_view.hpp"
 #include "dynfly/core/geometry.hpp"
@@ -10,6 +12,7 @@
 #include "dynfly/core/options.hpp"
 #include "dynfly/core/point_cloud.hpp"
 #include "dynfly/core/state.hpp"
+#include "dynfly/core/stats.hpp"
 
 namespace dynfly {
 namespace {
@@ -197,3 +200,25 @@ TEST(FieldOfView, UnboundedHasNoBorder) {
 
 }  // namespace
 }  // namespace dynfly
+
+// ---------------------------------------------------------------------------------------------
+// Sample quantiles (stats.hpp): type 7, against values worked out by hand.
+
+TEST(Quantile, InterpolatesBetweenOrderStatistics) {
+  EXPECT_EQ(dynfly::Quantile({}, 0.5), 0.0);
+  EXPECT_EQ(dynfly::Quantile({7.0}, 0.99), 7.0);
+  EXPECT_EQ(dynfly::Quantile({4.0, 1.0, 3.0, 2.0}, 0.5), 2.5);  // the mean of the middle two
+  EXPECT_EQ(dynfly::Quantile({4.0, 1.0, 3.0, 2.0}, 0.0), 1.0);
+  EXPECT_EQ(dynfly::Quantile({4.0, 1.0, 3.0, 2.0}, 1.0), 4.0);
+  EXPECT_DOUBLE_EQ(dynfly::Quantile({4.0, 1.0, 3.0, 2.0}, 0.25), 1.75);  // h = 0.75
+  std::vector<double> hundred;
+  for (int i = 100; i >= 1; --i) hundred.push_back(i);
+  EXPECT_NEAR(dynfly::Quantile(hundred, 0.99), 99.01, 1e-12);  // h = 98.01
+  std::sort(hundred.begin(), hundred.end());
+  EXPECT_NEAR(dynfly::QuantileOfSorted(hundred, 0.99), 99.01, 1e-12);
+  EXPECT_EQ(dynfly::QuantileOfSorted(hundred, 0.5), 50.5);
+  // q outside [0, 1] is clamped; NaN is the median.
+  EXPECT_EQ(dynfly::Quantile({1.0, 2.0}, 2.0), 2.0);
+  EXPECT_EQ(dynfly::Quantile({1.0, 2.0}, -1.0), 1.0);
+  EXPECT_EQ(dynfly::Quantile({1.0, 2.0, 3.0}, std::numeric_limits<double>::quiet_NaN()), 2.0);
+}

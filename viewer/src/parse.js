@@ -339,18 +339,21 @@ export function parseSummary(text, name = 'summary.json') {
   return s;
 }
 
-function median(a) {
+/**
+ * Sample quantile with the definition the C++ reports use (dynfly/core/stats.hpp): linear
+ * interpolation between the order statistics at h = q (n - 1); null for an empty sample.
+ */
+export function quantile(a, q) {
   if (a.length === 0) return null;
   const s = Float64Array.from(a).sort();
-  const m = s.length >> 1;
-  return s.length % 2 ? s[m] : 0.5 * (s[m - 1] + s[m]);
+  const h = Math.min(1, Math.max(0, q)) * (s.length - 1);
+  const lo = Math.floor(h);
+  const hi = Math.min(lo + 1, s.length - 1);
+  return s[lo] + (h - lo) * (s[hi] - s[lo]);
 }
 
-function quantile(a, q) {
-  if (a.length === 0) return null;
-  const s = Float64Array.from(a).sort();
-  const i = Math.min(s.length - 1, Math.max(0, Math.ceil(q * s.length) - 1));
-  return s[i];
+function median(a) {
+  return quantile(a, 0.5);
 }
 
 /**

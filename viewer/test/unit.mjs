@@ -1,11 +1,22 @@
 // Unit tests of the viewer's pure parts (no browser): node --test viewer/test/unit.mjs
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
-import { parseReplay, parseSummary, runMetrics, ReplayError } from '../src/parse.js';
+import { parseReplay, parseSummary, runMetrics, ReplayError, quantile } from '../src/parse.js';
 import { polytope, polytopeBuffers } from '../src/polytope.js';
 import { inlineRun, escapeForScript, extractPasted, REPLAY_OPEN, SUMMARY_OPEN } from '../inline.mjs';
 
 const cube = [1, 0, 0, 1, -1, 0, 0, 0, 0, 1, 0, 1, 0, -1, 0, 0, 0, 0, 1, 1, 0, 0, -1, 0];
+
+test('quantile: linear interpolation between order statistics, as the C++ reports', () => {
+  assert.equal(quantile([], 0.5), null);
+  assert.equal(quantile([7], 0.99), 7);
+  assert.equal(quantile([4, 1, 3, 2], 0.5), 2.5); // the mean of the middle two
+  assert.equal(quantile([4, 1, 3, 2], 0), 1);
+  assert.equal(quantile([4, 1, 3, 2], 1), 4);
+  const hundred = Array.from({ length: 100 }, (_, i) => 100 - i); // 1..100, reversed
+  assert.ok(Math.abs(quantile(hundred, 0.99) - 99.01) < 1e-9); // h = 98.01
+  assert.equal(quantile([1, 2], 2), 2); // q clamped
+});
 
 test('polytope: unit cube', () => {
   const { vertices, faces } = polytope(cube);

@@ -65,7 +65,4 @@ struct TrackEvalResult {
 // moving points; its time is not counted in ms_per_frame.
 TrackEvalResult EvaluateTracking(const std::string& sequence_dir, const TrackEvalOptions& options);
 
-// Order statistic of a sample (linear interpolation), q in [0, 1]; 0 for an empty sample.
-double Quantile(std::vector<double> values, double q);
-
 }  // namespace dynfly::bench
