@@ -307,6 +307,9 @@ Status DetectorOptions::Validate() const {
   Status s = First({
       InRange("max_depth_images", max_depth_images, 1, 64),
       Positive("depth_image_dur_s", depth_image_dur_s),
+      // A stored point keeps its frame's serial in 16 bits: at most 60 s of frames per image
+      // keeps the frames of one image distinct for sensors up to 1 kHz.
+      InRange("depth_image_dur_s", depth_image_dur_s, 0.0, 60.0),
       NonNegative("buffer_delay_s", buffer_delay_s),
       InRange("hor_res_rad", hor_res_rad, 1e-4, 0.5),
       InRange("ver_res_rad", ver_res_rad, 1e-4, 0.5),

@@ -461,6 +461,7 @@ TEST(DetectorOptionsTest, InvalidOptionsNameTheFieldAndThrowFromTheConstructor) 
       {"max_depth_images", [](DetectorOptions& o) { o.max_depth_images = 0; }},
       {"max_range_m", [](DetectorOptions& o) { o.max_range_m = o.min_range_m; }},
       {"depth_image_dur_s", [](DetectorOptions& o) { o.depth_image_dur_s = -0.1; }},
+      {"depth_image_dur_s", [](DetectorOptions& o) { o.depth_image_dur_s = 61.0; }},
       {"max_pixel_points", [](DetectorOptions& o) { o.max_pixel_points = 256; }},
       {"trust_ratio", [](DetectorOptions& o) { o.trust_ratio = 1.5; }},
       {"voxel_m", [](DetectorOptions& o) { o.voxel_m = kInf; }},
