@@ -393,14 +393,20 @@ Status DetectorOptions::Validate() const {
 
 namespace {
 
-// Pixel i of `img` holds a static point within tol of range d (a persistent one if asked).
-bool SeenStatic(const DepthImage& img, std::size_t i, float d, float tol, bool persistent_only = false) {
-  if (img.static_min[i] > d + tol || img.static_max[i] < d - tol) return false;
+// The newest static point of pixel i of `img` within tol of range d (a persistent one if
+// asked); nullptr if none.
+const StoredPoint* FirstStatic(const DepthImage& img, std::size_t i, float d, float tol, bool persistent_only = false) {
+  if (img.static_min[i] > d + tol || img.static_max[i] < d - tol) return nullptr;
   for (std::int32_t k = img.head[i]; k >= 0; k = img.points[static_cast<std::size_t>(k)].next) {
     const StoredPoint& q = img.points[static_cast<std::size_t>(k)];
-    if (q.is_static != 0 && std::fabs(q.range_m - d) <= tol && (!persistent_only || q.persistent != 0)) return true;
+    if (q.is_static != 0 && std::fabs(q.range_m - d) <= tol && (!persistent_only || q.persistent != 0)) return &q;
   }
-  return false;
+  return nullptr;
+}
+
+// Pixel i of `img` holds a static point within tol of range d (a persistent one if asked).
+bool SeenStatic(const DepthImage& img, std::size_t i, float d, float tol, bool persistent_only = false) {
+  return FirstStatic(img, i, d, tol, persistent_only) != nullptr;
 }
 
 // Some static point of `img` within the angular window of (col, row) lies within tol of range d.
@@ -413,9 +419,11 @@ bool ConsistentWithStatic(const ImageGeometry& geo, const DepthImage& img, const
   const float d = px.range_m;
   const int width = geo.width;
   const auto match = [&](int i) {
-    const int dc = std::abs(i % width - px.col);
-    const bool near =
-        !persistent_beyond_3x3 || (std::abs(i / width - px.row) <= 1 && (dc <= 1 || (geo.wrap && width - dc <= 1)));
+    bool near = true;  // within the 3x3 pixels around (col, row): any static point counts
+    if (persistent_beyond_3x3) {
+      const int dc = std::abs(i % width - px.col);
+      near = std::abs(i / width - px.row) <= 1 && (dc <= 1 || (geo.wrap && width - dc <= 1));
+    }
     return SeenStatic(img, static_cast<std::size_t>(i), d, tol, !near);
   };
   // The point's own pixel first: a static point usually matches there.
@@ -427,13 +435,8 @@ bool ConsistentWithStatic(const ImageGeometry& geo, const DepthImage& img, const
 // surface's time on, so the first match is enough: scanning for the oldest cost 20 % more
 // detector time for no gain); NaN when there is none.
 float SurfaceSinceRel(const DepthImage& img, std::size_t i, float d, float tol) {
-  constexpr float kNone = std::numeric_limits<float>::quiet_NaN();
-  if (img.static_min[i] > d + tol || img.static_max[i] < d - tol) return kNone;
-  for (std::int32_t k = img.head[i]; k >= 0; k = img.points[static_cast<std::size_t>(k)].next) {
-    const StoredPoint& q = img.points[static_cast<std::size_t>(k)];
-    if (q.is_static != 0 && std::fabs(q.range_m - d) <= tol) return q.SinceRel();
-  }
-  return kNone;
+  const StoredPoint* q = FirstStatic(img, i, d, tol);
+  return q != nullptr ? q->SinceRel() : std::numeric_limits<float>::quiet_NaN();
 }
 
 // The first-seen time, minus t_p, of the surface of a point captured at t_p that lies at range d
