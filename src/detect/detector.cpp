@@ -19,16 +19,16 @@ constexpr double kMaxAbsCoordinateM = 1e5;  // beyond this a pose or point is no
 
 // atan2 to about 1e-5 rad (a pixel is 1e-2 rad): a minimax polynomial for atan on [0, 1] and
 // the octant symmetries. std::atan2 costs about three times as much and dominates the tests.
+// Branch-free (selects only), so that loops over points vectorize.
 inline float FastAtan2(float y, float x) {
   const float ax = std::fabs(x);
   const float ay = std::fabs(y);
   const float hi = std::max(ax, ay);
-  if (hi == 0.0F) return 0.0F;
-  const float a = std::min(ax, ay) / hi;
+  const float a = std::min(ax, ay) / std::max(hi, std::numeric_limits<float>::min());  // 0 when x = y = 0
   const float s = a * a;
   float r = ((-0.0464964749F * s + 0.15931422F) * s - 0.327622764F) * s * a + a;
-  if (ay > ax) r = 1.57079637F - r;
-  if (x < 0.0F) r = 3.14159274F - r;
+  r = ay > ax ? 1.57079637F - r : r;
+  r = x < 0.0F ? 3.14159274F - r : r;
   return y < 0.0F ? -r : r;
 }
 
@@ -80,8 +80,9 @@ struct PendingFrame {
   std::vector<PendingPoint> points;
 };
 
-// The geometry of every depth image (shared: fixed by the options).
-struct ImageGeometry {
+// The spherical projection of the depth images (plain values: a vectorized loop keeps a copy
+// in registers).
+struct Projection {
   int width = 0;
   int height = 0;
   bool wrap = false;
@@ -89,31 +90,57 @@ struct ImageGeometry {
   float el_min = 0.0F;
   float inv_hres = 0.0F;
   float inv_vres = 0.0F;
+
+  // The pixel index of p_I = (x, y, z) in the image frame (-1: outside the image) and its range.
+  // Branch-free, for ProjectBatch's vectorized loop.
+  std::int32_t PixelOf(float x, float y, float z, float& range) const {
+    const float rho2 = x * x + y * y;
+    range = std::sqrt(rho2 + z * z);
+    int col = FloorToInt((FastAtan2(y, x) - az_min) * inv_hres);
+    const int row = FloorToInt((FastAtan2(z, std::sqrt(rho2)) - el_min) * inv_vres);
+    const int wrapped = col >= width ? col - width : (col < 0 ? col + width : col);
+    col = wrap ? wrapped : col;
+    // & rather than &&: no branches.
+    const bool ok = (range > 1e-6F) & (row >= 0) & (row < height) & (col >= 0) & (col < width);
+    return ok ? row * width + col : -1;
+  }
+};
+
+// The geometry of every depth image (shared: fixed by the options).
+struct ImageGeometry : Projection {
   float hres = 0.0F;
   float vres = 0.0F;
   int max_window = 1;
   std::vector<std::uint8_t> in_view;  // pixel lies inside the sensor's field of view (free space)
   float free_range = 0.0F;           // 0: no free-space evidence
 
-  Pixel Project(const Eigen::Vector3f& p_I) const {
-    Pixel px;
-    const float rho2 = p_I.x() * p_I.x() + p_I.y() * p_I.y();
-    px.range_m = std::sqrt(rho2 + p_I.z() * p_I.z());
-    if (!(px.range_m > 1e-6F)) return px;
-    int col = FloorToInt((FastAtan2(p_I.y(), p_I.x()) - az_min) * inv_hres);
-    const int row = FloorToInt((FastAtan2(p_I.z(), std::sqrt(rho2)) - el_min) * inv_vres);
-    if (row < 0 || row >= height) return px;
-    if (wrap) {
-      col = col >= width ? col - width : (col < 0 ? col + width : col);
+  // Projects n points given in frame A (coordinates x, y, z) into the image, whose frame I is
+  // reached by p_I = R_IA p_A + t_IA: pixel index (-1: outside) and range per point.
+  void ProjectBatch(const Eigen::Matrix3f& R_IA, const Eigen::Vector3f& t_IA, const float* x, const float* y,
+                    const float* z, std::size_t n, std::int32_t* pixel, float* range) const {
+    const float r00 = R_IA(0, 0), r01 = R_IA(0, 1), r02 = R_IA(0, 2), t0 = t_IA.x();
+    const float r10 = R_IA(1, 0), r11 = R_IA(1, 1), r12 = R_IA(1, 2), t1 = t_IA.y();
+    const float r20 = R_IA(2, 0), r21 = R_IA(2, 1), r22 = R_IA(2, 2), t2 = t_IA.z();
+    const Projection proj = *this;
+    for (std::size_t j = 0; j < n; ++j) {
+      const float px = r00 * x[j] + r01 * y[j] + r02 * z[j] + t0;
+      const float py = r10 * x[j] + r11 * y[j] + r12 * z[j] + t1;
+      const float pz = r20 * x[j] + r21 * y[j] + r22 * z[j] + t2;
+      pixel[j] = proj.PixelOf(px, py, pz, range[j]);
     }
-    if (col < 0 || col >= width) return px;
-    px.col = col;
-    px.row = row;
+  }
+  Pixel PixelAt(std::int32_t index, float range) const {
+    Pixel px;
+    if (index < 0) return px;
+    px.col = index % width;
+    px.row = index / width;
+    px.range_m = range;
     px.ok = true;
     return px;
   }
   int HalfWindow(float rad, float res) const {
-    const int n = static_cast<int>(std::ceil(rad / res - 1e-4F));
+    // ceil(rad / res - 1e-4) without a libm call (rad / res capped to stay an int).
+    const int n = -FloorToInt(1e-4F - std::min(rad / res, 1e6F));
     return std::clamp(n, 0, max_window);
   }
   // Calls f(pixel index) over the window of half widths (hw, vw) around (col, row); stops
@@ -126,9 +153,16 @@ struct ImageGeometry {
     for (int r = r0; r <= r1; ++r) {
       const int base = r * width;
       if (wrap && !full) {
-        for (int dc = -hw; dc <= hw; ++dc) {
-          int c = col + dc;
-          c = c < 0 ? c + width : (c >= width ? c - width : c);
+        // Columns col - hw .. col + hw modulo the width, in that order: at most two runs.
+        const int lo = col - hw;
+        const int hi = col + hw;
+        const int first_lo = lo < 0 ? lo + width : lo;
+        const int first_hi = lo < 0 ? width - 1 : std::min(hi, width - 1);
+        for (int c = first_lo; c <= first_hi; ++c) {
+          if (f(base + c)) return true;
+        }
+        const int second_hi = lo < 0 ? hi : hi - width;  // < 0: no second run
+        for (int c = 0; c <= second_hi; ++c) {
           if (f(base + c)) return true;
         }
       } else {
@@ -143,33 +177,32 @@ struct ImageGeometry {
   }
 };
 
+// What a depth image keeps per pixel, together: the tests read several of these at once.
+struct PixelCell {
+  float static_min = kInf;  // static points' range span
+  float static_max = -kInf;
+  float all_min = kInf;  // every point's range span
+  float all_max = -kInf;
+  std::int32_t head = -1;  // newest stored point (a list through StoredPoint::next)
+  std::uint8_t count = 0;  // points stored
+};
+static_assert(sizeof(PixelCell) == 24);
+
 struct DepthImage {
   bool in_use = false;
   double open_s = 0.0;
   float newest_rel_s = 0.0F;  // latest capture time stored, relative to open_s
   Eigen::Matrix3f R_IW = Eigen::Matrix3f::Identity();
   Eigen::Vector3f t_IW = Eigen::Vector3f::Zero();
-  std::vector<float> static_min, static_max, all_min, all_max;
-  std::vector<std::int32_t> head;
-  std::vector<std::uint8_t> count;
+  std::vector<PixelCell> cells;
   std::vector<StoredPoint> points;
 
   void Allocate(std::size_t pixels, std::size_t capacity) {
-    static_min.assign(pixels, kInf);
-    static_max.assign(pixels, -kInf);
-    all_min.assign(pixels, kInf);
-    all_max.assign(pixels, -kInf);
-    head.assign(pixels, -1);
-    count.assign(pixels, 0);
+    cells.assign(pixels, PixelCell{});
     points.reserve(capacity);
   }
   void Open(double stamp_s, const Pose& T_WS) {
-    std::fill(static_min.begin(), static_min.end(), kInf);
-    std::fill(static_max.begin(), static_max.end(), -kInf);
-    std::fill(all_min.begin(), all_min.end(), kInf);
-    std::fill(all_max.begin(), all_max.end(), -kInf);
-    std::fill(head.begin(), head.end(), -1);
-    std::fill(count.begin(), count.end(), std::uint8_t{0});
+    std::fill(cells.begin(), cells.end(), PixelCell{});
     points.clear();
     in_use = true;
     open_s = stamp_s;
@@ -178,10 +211,7 @@ struct DepthImage {
     R_IW = T_IW.R().cast<float>();
     t_IW = T_IW.p.cast<float>();
   }
-  std::size_t Bytes() const {
-    return static_min.capacity() * 4 * sizeof(float) + head.capacity() * sizeof(std::int32_t) + count.capacity() +
-           points.capacity() * sizeof(StoredPoint);
-  }
+  std::size_t Bytes() const { return cells.capacity() * sizeof(PixelCell) + points.capacity() * sizeof(StoredPoint); }
 };
 
 // Which of tests 2 and 3 (they mirror each other).
@@ -209,6 +239,26 @@ struct MovingPointDetector::Impl {
   std::vector<std::uint8_t> valid;
   std::vector<std::int32_t> newest_pixel;  // per point: its pixel in the newest depth image (-1: none)
   std::vector<float> newest_range;         // and its range there
+  // Per valid point j (compacted, input order): its input index and sensor-frame coordinates
+  // (step 1 reuses sx..proj_range for the points entering an image); per image k and point j,
+  // at k * n_valid + j: pixel (-1: none) and range.
+  std::vector<std::int32_t> input_index;
+  std::vector<float> sx, sy, sz;
+  std::vector<std::int32_t> proj_pixel;
+  std::vector<float> proj_range;
+  std::vector<std::int32_t> order;        // valid points in the order the tests visit them
+  std::vector<std::int32_t> block_start;  // counting sort of the points by pixel block
+
+  // Grows the scratch for n points projected into `images` images (capacity only grows).
+  void GrowScratch(std::size_t n, int images) {
+    if (input_index.size() < n) input_index.resize(n);
+    for (auto* v : {&sx, &sy, &sz}) {
+      if (v->size() < n) v->resize(n);
+    }
+    const std::size_t np = n * static_cast<std::size_t>(images);
+    if (proj_pixel.size() < np) proj_pixel.resize(np);
+    if (proj_range.size() < np) proj_range.resize(np);
+  }
 
   std::size_t ImageCount() const { return images.size(); }
   const DepthImage* Image(int age) const {  // age 0: newest
@@ -396,8 +446,8 @@ namespace {
 // The newest static point of pixel i of `img` within tol of range d (a persistent one if
 // asked); nullptr if none.
 const StoredPoint* FirstStatic(const DepthImage& img, std::size_t i, float d, float tol, bool persistent_only = false) {
-  if (img.static_min[i] > d + tol || img.static_max[i] < d - tol) return nullptr;
-  for (std::int32_t k = img.head[i]; k >= 0; k = img.points[static_cast<std::size_t>(k)].next) {
+  if (img.cells[i].static_min > d + tol || img.cells[i].static_max < d - tol) return nullptr;
+  for (std::int32_t k = img.cells[i].head; k >= 0; k = img.points[static_cast<std::size_t>(k)].next) {
     const StoredPoint& q = img.points[static_cast<std::size_t>(k)];
     if (q.is_static != 0 && std::fabs(q.range_m - d) <= tol && (!persistent_only || q.persistent != 0)) return &q;
   }
@@ -450,7 +500,7 @@ float SurfaceSince(const ImageGeometry& geo, const DepthImage* newest, std::int3
   const auto u = static_cast<std::size_t>(px);
   const float since = SurfaceSinceRel(*newest, u, d, tol);
   if (!std::isnan(since)) return std::min(0.0F, static_cast<float>(newest->open_s - t_p) + since);
-  return newest->count[u] > 0 || geo.in_view[u] != 0 ? 0.0F : -kInf;
+  return newest->cells[u].count > 0 || geo.in_view[u] != 0 ? 0.0F : -kInf;
 }
 
 // q lies on a surface of its own frame, not at a depth edge: no same-frame neighbour differs in
@@ -462,8 +512,8 @@ bool NotAnEdge(const ImageGeometry& geo, const DepthImage& img, const StoredPoin
   const int vw = std::max(1, geo.HalfWindow(rad, geo.vres));
   return !geo.ForWindow(col, row, hw, vw, [&](int i) {
     const auto ui = static_cast<std::size_t>(i);
-    if (img.all_min[ui] >= q.range_m - max_diff && img.all_max[ui] <= q.range_m + max_diff) return false;
-    for (std::int32_t k = img.head[ui]; k >= 0; k = img.points[static_cast<std::size_t>(k)].next) {
+    if (img.cells[ui].all_min >= q.range_m - max_diff && img.cells[ui].all_max <= q.range_m + max_diff) return false;
+    for (std::int32_t k = img.cells[ui].head; k >= 0; k = img.points[static_cast<std::size_t>(k)].next) {
       const StoredPoint& r = img.points[static_cast<std::size_t>(k)];
       if (r.frame == q.frame && std::fabs(r.range_m - q.range_m) > max_diff) return true;
     }
@@ -477,11 +527,11 @@ bool OccludesStatic(const ImageGeometry& geo, const DepthImage& img, const Pixel
                     bool free) {
   bool surface = false;  // some background is a static surface (not free space only)
   const auto background = [&](std::size_t i, float& lo, float& hi) {
-    if (img.static_min[i] != kInf) {
-      lo = std::min(lo, img.static_min[i]);
-      hi = std::max(hi, img.static_max[i]);
+    if (img.cells[i].static_min != kInf) {
+      lo = std::min(lo, img.cells[i].static_min);
+      hi = std::max(hi, img.cells[i].static_max);
       surface = true;
-    } else if (free && img.count[i] == 0 && geo.in_view[i] != 0) {
+    } else if (free && img.cells[i].count == 0 && geo.in_view[i] != 0) {
       lo = std::min(lo, geo.free_range);
       hi = std::max(hi, geo.free_range);
     }
@@ -508,12 +558,12 @@ bool OccludesStatic(const ImageGeometry& geo, const DepthImage& img, const Pixel
 int ChainLink(const ImageGeometry& geo, const DepthImage& img, const Pixel& px, double t_p_s, const ChainParams& c,
               Chain dir, float& rate_out) {
   const auto idx = static_cast<std::size_t>(px.row * geo.width + px.col);
-  if (img.count[idx] == 0) return 0;
+  if (img.cells[idx].count == 0) return 0;
   const float d = px.range_m;
   const float dt_newest = static_cast<float>(t_p_s - img.open_s) - img.newest_rel_s;
   if (!(dt_newest > 0.0F)) return 0;
   const float m0 = std::min(c.occ_depth, c.v_min * dt_newest);
-  if (dir == Chain::kAway ? !(d > img.all_max[idx] + m0) : !(d < img.all_min[idx] - m0)) return 0;
+  if (dir == Chain::kAway ? !(d > img.cells[idx].all_max + m0) : !(d < img.cells[idx].all_min - m0)) return 0;
   if (ConsistentWithStatic(geo, img, px, c.cons_depth, c.cons_rad, c.cons_dis)) return 0;
   const int hw = geo.HalfWindow(c.occ_rad, geo.hres);
   const int vw = geo.HalfWindow(c.occ_rad, geo.vres);
@@ -521,7 +571,7 @@ int ChainLink(const ImageGeometry& geo, const DepthImage& img, const Pixel& px, 
   int best = 0;
   float best_rate = 0.0F;
   geo.ForWindow(px.col, px.row, hw, vw, [&](int i) {
-    for (std::int32_t k = img.head[static_cast<std::size_t>(i)]; k >= 0;
+    for (std::int32_t k = img.cells[static_cast<std::size_t>(i)].head; k >= 0;
          k = img.points[static_cast<std::size_t>(k)].next) {
       const StoredPoint& q = img.points[static_cast<std::size_t>(k)];
       const float dt = t_rel - q.t_rel_s;
@@ -618,6 +668,11 @@ std::size_t MovingPointDetector::MemoryBytes() const {
   for (const PendingFrame& f : impl_->spare) bytes += f.points.capacity() * sizeof(PendingPoint);
   bytes += impl_->p_W.capacity() * sizeof(Eigen::Vector3f) + impl_->valid.capacity() +
            impl_->newest_pixel.capacity() * sizeof(std::int32_t) + impl_->newest_range.capacity() * sizeof(float);
+  bytes += (impl_->input_index.capacity() + impl_->proj_pixel.capacity() + impl_->order.capacity() +
+            impl_->block_start.capacity()) *
+           sizeof(std::int32_t);
+  bytes += (impl_->sx.capacity() + impl_->sy.capacity() + impl_->sz.capacity() + impl_->proj_range.capacity()) *
+           sizeof(float);
   bytes += impl_->frame_out.MemoryBytes() + impl_->geo.in_view.capacity();
   return bytes;
 }
@@ -655,20 +710,31 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
     const std::size_t capacity = static_cast<std::size_t>(options_.max_points_per_image);
     const float base_rel = static_cast<float>(f.stamp_s - img->open_s);
     const auto persist = static_cast<float>(options_.static_persist_s);
-    for (const PendingPoint& p : f.points) {
-      const Pixel px = m.geo.Project(img->R_IW * p.p_W + img->t_IW);
-      if (!px.ok) continue;
-      const auto idx = static_cast<std::size_t>(px.row * m.geo.width + px.col);
-      if (img->count[idx] >= max_pix || img->points.size() >= capacity) {
+    // Every point's pixel first, in one vectorized pass.
+    const std::size_t np = f.points.size();
+    m.GrowScratch(np, 1);
+    for (std::size_t j = 0; j < np; ++j) {
+      m.sx[j] = f.points[j].p_W.x();
+      m.sy[j] = f.points[j].p_W.y();
+      m.sz[j] = f.points[j].p_W.z();
+    }
+    m.geo.ProjectBatch(img->R_IW, img->t_IW, m.sx.data(), m.sy.data(), m.sz.data(), np, m.proj_pixel.data(),
+                       m.proj_range.data());
+    for (std::size_t j = 0; j < np; ++j) {
+      const PendingPoint& p = f.points[j];
+      if (m.proj_pixel[j] < 0) continue;
+      const auto idx = static_cast<std::size_t>(m.proj_pixel[j]);
+      PixelCell& cell = img->cells[idx];
+      if (cell.count >= max_pix || img->points.size() >= capacity) {
         ++stats_.dropped_points;
         continue;
       }
       StoredPoint s;
-      s.range_m = px.range_m;
+      s.range_m = m.proj_range[j];
       s.t_rel_s = base_rel + p.dt_s;
       s.rate2_mps = p.rate2_mps;
       s.rate3_mps = p.rate3_mps;
-      s.next = img->head[idx];
+      s.next = cell.head;
       s.pixel = static_cast<std::int32_t>(idx);
       s.frame = static_cast<std::uint16_t>(f.serial);
       s.is_static = p.is_static;
@@ -676,15 +742,15 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
       s.chain3 = p.chain3;
       s.age_ms = static_cast<std::uint16_t>(std::min(-1e3F * p.since_s + 0.5F, static_cast<float>(kAlwaysSeenMs)));
       s.persistent = -p.since_s >= persist ? 1 : 0;
-      img->head[idx] = static_cast<std::int32_t>(img->points.size());
+      cell.head = static_cast<std::int32_t>(img->points.size());
       img->points.push_back(s);
-      ++img->count[idx];
+      ++cell.count;
       img->newest_rel_s = std::max(img->newest_rel_s, s.t_rel_s);
-      img->all_min[idx] = std::min(img->all_min[idx], s.range_m);
-      img->all_max[idx] = std::max(img->all_max[idx], s.range_m);
+      cell.all_min = std::min(cell.all_min, s.range_m);
+      cell.all_max = std::max(cell.all_max, s.range_m);
       if (s.is_static != 0) {
-        img->static_min[idx] = std::min(img->static_min[idx], s.range_m);
-        img->static_max[idx] = std::max(img->static_max[idx], s.range_m);
+        cell.static_min = std::min(cell.static_min, s.range_m);
+        cell.static_max = std::max(cell.static_max, s.range_m);
       }
     }
     m.spare.push_back(std::move(f));
@@ -734,6 +800,10 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
   const int thr1 = options_.occluded_map_thr1;
   const bool free_space = m.geo.free_range > 0.0F;
   const bool persistence = options_.static_persist_s > 0.0;
+  // 2a. In input order: validity and world coordinates; the valid points, compacted (index j,
+  // their slot in the frame's record), in the sensor frame for the projections.
+  m.GrowScratch(n, std::max(n_views, 1));
+  std::size_t n_valid = 0;
   for (std::size_t i = 0; i < n; ++i) {
     const Point& pt = points_S[i];
     const Eigen::Vector3f p_S(pt.x, pt.y, pt.z);
@@ -748,6 +818,62 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
     }
     m.valid[i] = 1;
     m.p_W[i] = R_WS * p_S + t_WS;
+    m.sx[n_valid] = pt.x;
+    m.sy[n_valid] = pt.y;
+    m.sz[n_valid] = pt.z;
+    m.input_index[n_valid++] = static_cast<std::int32_t>(i);
+  }
+  rec.points.resize(n_valid);
+  // 2b. Every valid point projected into every image, one vectorized pass per image (test 1
+  // would stop early for some; computing all is still cheaper).
+  const auto pixel_in = [&](int k, std::size_t j) {
+    const std::size_t u = static_cast<std::size_t>(k) * n_valid + j;
+    return m.geo.PixelAt(m.proj_pixel[u], m.proj_range[u]);
+  };
+  for (int k = 0; k < n_views; ++k) {
+    const std::size_t off = static_cast<std::size_t>(k) * n_valid;
+    m.geo.ProjectBatch(views[k].R_IS, views[k].t_IS, m.sx.data(), m.sy.data(), m.sz.data(), n_valid,
+                       m.proj_pixel.data() + off, m.proj_range.data() + off);
+  }
+  for (std::size_t j = 0; j < n_valid && n_views > 0; ++j) {
+    const auto i = static_cast<std::size_t>(m.input_index[j]);
+    m.newest_pixel[i] = m.proj_pixel[j];
+    m.newest_range[i] = m.proj_range[j];
+  }
+  // 2c. The tests visit the points in blocks of 4 x 4 pixels of the newest image (a counting
+  // sort), so that consecutive points read the same pixels of every image: a scanning LiDAR's
+  // points come in no spatial order, and the tests' cost is mostly cache misses. Points that
+  // mostly come in that order already (a depth camera's raster) keep theirs: sorting them cost
+  // more than it saved. Each point's outcome depends only on the images, so the order changes no
+  // label.
+  const int bw = (m.geo.width + 3) / 4;
+  const auto n_blocks = static_cast<std::size_t>(bw * ((m.geo.height + 3) / 4) + 1);  // last: no pixel
+  m.block_start.assign(n_blocks + 1, 0);
+  const auto block_of = [&](std::size_t j) {
+    const std::int32_t px = n_views > 0 ? m.proj_pixel[j] : -1;
+    return px < 0 ? n_blocks - 1 : static_cast<std::size_t>((px / m.geo.width / 4) * bw + (px % m.geo.width) / 4);
+  };
+  std::size_t same_block = 0;  // consecutive points in the same block
+  for (std::size_t j = 0; j < n_valid; ++j) {
+    const std::size_t b = block_of(j);
+    ++m.block_start[b + 1];
+    same_block += (j > 0 && b == block_of(j - 1)) ? 1 : 0;
+  }
+  m.order.resize(n_valid);
+  if (2 * same_block >= n_valid) {
+    for (std::size_t j = 0; j < n_valid; ++j) m.order[j] = static_cast<std::int32_t>(j);
+  } else {
+    for (std::size_t b = 0; b < n_blocks; ++b) m.block_start[b + 1] += m.block_start[b];
+    for (std::size_t j = 0; j < n_valid; ++j) {
+      m.order[static_cast<std::size_t>(m.block_start[block_of(j)]++)] = static_cast<std::int32_t>(j);
+    }
+  }
+  // 2c. The three tests, against the images as they were before this frame.
+  for (const std::int32_t oj : m.order) {
+    const auto j = static_cast<std::size_t>(oj);
+    const auto i = static_cast<std::size_t>(m.input_index[j]);
+    const Point& pt = points_S[i];
+    const Eigen::Vector3f p_S(pt.x, pt.y, pt.z);
     const double t_p = stamp_s + std::max(0.0F, pt.dt_s);
     PendingPoint pp;
     pp.p_W = m.p_W[i];
@@ -756,15 +882,11 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
     bool suspect = false;
     if (n_views > 0) {
       // Test 1, newest image first; stop once the votes are reached or out of reach.
-      const Pixel newest_px = m.geo.Project(views[0].R_IS * p_S + views[0].t_IS);
-      if (newest_px.ok) {
-        m.newest_pixel[i] = newest_px.row * m.geo.width + newest_px.col;
-        m.newest_range[i] = newest_px.range_m;
-      }
+      const Pixel newest_px = pixel_in(0, j);
       int votes = 0;
       for (int k = 0; k < n_views && votes + (n_views - k) >= thr1; ++k) {
         const View& v = views[k];
-        const Pixel px = k == 0 ? newest_px : m.geo.Project(v.R_IS * p_S + v.t_IS);
+        const Pixel px = k == 0 ? newest_px : pixel_in(k, j);
         if (!px.ok) continue;
         // A vote: p occludes the image's static background and no static point of the image
         // lies near it. One vote makes p a suspect; occlusion alone does not, or a surface seen
@@ -814,7 +936,7 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
       labels.test[i] = static_cast<std::uint8_t>(fired);
       (fired == 1 ? stats_.fired1 : fired == 2 ? stats_.fired2 : stats_.fired3) += 1;
     }
-    rec.points.push_back(pp);
+    rec.points[j] = pp;
   }
 
   // 3. Frame-out: whole objects from the event points.
@@ -838,10 +960,9 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
   }
 
   // 4. The frame waits for the buffer delay with its final labels.
-  std::size_t j = 0;
-  for (std::size_t i = 0; i < n; ++i) {
-    if (m.valid[i] == 0) continue;
-    PendingPoint& pp = rec.points[j++];
+  for (std::size_t j = 0; j < n_valid; ++j) {
+    const auto i = static_cast<std::size_t>(m.input_index[j]);
+    PendingPoint& pp = rec.points[j];
     pp.is_static = (labels.frame_out[i] == PointLabel::kDynamic || pp.suspect != 0) ? 0 : 1;
   }
   m.pending.push_back(std::move(rec));
