@@ -20,6 +20,7 @@
 #include <functional>
 #include <limits>
 #include <numbers>
+#include <numeric>
 #include <random>
 #include <string>
 #include <vector>
@@ -971,6 +972,40 @@ void ExpectRefused(const Status& s, const FrameLabels& labels, const char* word)
   EXPECT_TRUE(labels.point_out.empty());
   EXPECT_TRUE(labels.frame_out.empty());
   EXPECT_TRUE(labels.test.empty());
+}
+
+TEST(DetectorOrder, TheTestsDoNotDependOnTheOrderOfThePoints) {
+  // The tests visit a frame's points in pixel-block order when they come in no spatial order
+  // (a scanning LiDAR) and in their own order when they mostly do (a camera's raster). The
+  // reference camera frames, fed in raster order (their own order is kept) and shuffled (they
+  // are sorted), must get the same test labels point for point: both visits, and the way back
+  // from each to the input's indices, agree. (The images keep each pixel's points in input
+  // order, which could decide a tie between equally long chain links; none does here.)
+  const Recorded& ref = CrossingBallReference();
+  MovingPointDetector det(DetectorOptions::Preset("depth_camera"));
+  const Pose T_WS = Pose::FromXyzRpy({0.0, 0.0, 1.0}, 0.0, 0.0, 0.0);
+  std::mt19937 rng(7);
+  long fired = 0;
+  FrameLabels labels;
+  for (int k = 0; k < kReferenceFrames; ++k) {
+    SCOPED_TRACE("frame " + std::to_string(k));
+    const std::vector<Point>& points = ref.frames[static_cast<std::size_t>(k)].points;
+    std::vector<std::size_t> perm(points.size());
+    std::iota(perm.begin(), perm.end(), std::size_t{0});
+    std::shuffle(perm.begin(), perm.end(), rng);
+    std::vector<Point> shuffled(points.size());
+    for (std::size_t i = 0; i < perm.size(); ++i) shuffled[i] = points[perm[i]];
+    ASSERT_TRUE(det.Detect(k / 30.0, T_WS, shuffled, labels).ok());
+    const FrameLabels& want = ref.labels[static_cast<std::size_t>(k)];
+    ASSERT_EQ(labels.point_out.size(), points.size());
+    long mismatches = 0;
+    for (std::size_t i = 0; i < perm.size(); ++i) {
+      mismatches += labels.point_out[i] != want.point_out[perm[i]] || labels.test[i] != want.test[perm[i]];
+      fired += labels.test[i] != 0;
+    }
+    EXPECT_EQ(mismatches, 0);
+  }
+  EXPECT_GT(fired, 200);  // the ball was found: the comparison is not between two empty sets
 }
 
 TEST(DetectorInput, RefusedStampsAndPosesLeaveTheStateUnchanged) {
