@@ -34,8 +34,16 @@ using testing::RandomCells;
 using testing::SmallWindow;
 using Cell = map::OccupancyMap::Cell;
 
-SearchOptions WholeWindow(double weight = 1.0) {
+// Search options bounded by expansions only: the default wall-time budget (max_time_ms) made
+// exhaustive searches end in kBudgetExceeded under the sanitizers on a loaded machine.
+SearchOptions Untimed() {
   SearchOptions o;
+  o.max_time_ms = 0.0;
+  return o;
+}
+
+SearchOptions WholeWindow(double weight = 1.0) {
+  SearchOptions o = Untimed();
   o.heuristic_weight = weight;
   o.bounds_min_m.z() = -100.0;
   o.bounds_max_m.z() = 100.0;
@@ -216,7 +224,7 @@ TEST(AStar, GoesAroundAPredictedObstacleOnTheStraightLine) {
   const Eigen::Vector3d robot(0.05, 0.05, 1.05);
   ASSERT_TRUE(m.SetRobotPosition(robot).ok());
   const Eigen::Vector3d start(-2.0, 0.05, 1.05), goal(2.0, 0.05, 1.05);
-  SearchOptions so;
+  SearchOptions so = Untimed();
   so.bounds_min_m.z() = -10;
   so.bounds_max_m.z() = 10;
   AStar astar(m, so);
@@ -330,7 +338,7 @@ TEST(AStar, FarGoalIsProjectedOntoTheWindowBorder) {
   map::OccupancyMap m(SmallWindow(0.1, Eigen::Vector3d(6, 6, 3)));
   const Eigen::Vector3d robot(0.05, 0.05, 1.05);
   ASSERT_TRUE(m.SetRobotPosition(robot).ok());
-  SearchOptions so;
+  SearchOptions so = Untimed();
   so.bounds_min_m.z() = 0.3;
   so.bounds_max_m.z() = 2.0;
   so.goal_margin_m = 0.3;
@@ -366,7 +374,7 @@ TEST(AStar, FlightBandConfinesThePath) {
   for (double y = -2.95; y < 3.0; y += 0.1)
     for (double z = -0.45; z < 1.5; z += 0.1) wall.emplace_back(0.05, y, z);
   Occupy(m, robot + Eigen::Vector3d(0, 0, 1.0), wall);
-  SearchOptions so;
+  SearchOptions so = Untimed();
   so.bounds_min_m.z() = 0.3;
   so.bounds_max_m.z() = 1.2;
   AStar low(m, so);

@@ -59,6 +59,7 @@ TEST(PrunePath, RandomClutterPathsStayFreeKeepTheirEndsAndNeverGrow) {
   for (std::uint64_t seed = 1; seed <= 25; ++seed) {
     Clutter w(seed, 30);
     SearchOptions so;
+    so.max_time_ms = 0.0;  // bounded by expansions only, whatever the machine's load
     so.bounds_min_m.z() = 0.3;
     so.bounds_max_m.z() = 1.8;
     AStar astar(w.m, so);
