@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "dynfly/core/time.hpp"
 #include "dynfly/control/flatness.hpp"
@@ -70,7 +71,33 @@ Status NavigatorOptions::Validate() const {
        check::InRange("reference_lead_steps", reference_lead_steps, 0, 10),
        check::InRange("corridor_retry_short_steps", corridor_retry_short_steps, 0, 1000),
        check::Positive("yaw_rate_max_radps", yaw_rate_max_radps),
+       check::NonNegative("unseen_look_weight", unseen_look_weight),
+       check::NonNegative("unseen_look_range_m", unseen_look_range_m),
+       check::NonNegative("unseen_look_after_s", unseen_look_after_s),
        check::NonNegative("attitude_gain_per_s", attitude_gain_per_s)});
+}
+
+Eigen::Vector3d LookDirection(const Eigen::Vector3d& path_dir_W, const Eigen::Vector3d& p_W,
+                              const std::vector<TrackedObstacle>& tracks, double t_s, double weight, double range_m,
+                              double after_s, double max_unseen_s) {
+  const Eigen::Vector2d h = path_dir_W.head<2>();
+  if (!(h.norm() > 0.0) || !h.allFinite()) return path_dir_W;
+  const Eigen::Vector2d fwd = h.normalized();
+  double nearest = std::numeric_limits<double>::infinity();
+  Eigen::Vector2d toward = Eigen::Vector2d::Zero();
+  for (const TrackedObstacle& tr : tracks) {
+    const double unseen = t_s - tr.last_seen_s;
+    if (!(unseen >= after_s && unseen <= max_unseen_s)) continue;
+    const Eigen::Vector2d d = (tr.box.center_W - p_W).head<2>();
+    const double dist = d.norm();
+    if (!(dist > 0.0 && dist <= range_m && d.dot(fwd) > 0.0) || dist >= nearest) continue;
+    nearest = dist;
+    toward = d / dist;
+  }
+  const Eigen::Vector2d dir = fwd + weight * toward;
+  if (!(dir.norm() > 1e-9)) return Eigen::Vector3d(fwd.x(), fwd.y(), 0.0);
+  const Eigen::Vector2d u = dir.normalized();
+  return Eigen::Vector3d(u.x(), u.y(), 0.0);
 }
 
 Navigator::Navigator(const NavigatorOptions& options) : options_(options) {
@@ -353,7 +380,16 @@ RateThrustCommand Navigator::Tick(double t_s) {
     yaw_init_ = true;
   }
   const double tick_dt = last_tick_s_ > -1e8 ? std::clamp(t_s - last_tick_s_, 0.0, 0.1) : 0.0;
-  const control::YawReference yaw = control::YawAlongPath(reference_.back() - p, yaw_ref_, tick_dt, options_.yaw_rate_max_radps, 0.3);
+  Eigen::Vector3d look = reference_.back() - p;
+  // Only a sensor with a bounded horizontal view (a camera) gains by turning: a LiDAR that sees
+  // all around keeps the path's direction (measured, docs/system.md).
+  if (options_.unseen_look_weight > 0.0 && view_.fov.kind == FieldOfView::Kind::kPinhole &&
+      look.head<2>().norm() >= 0.3) {
+    look = look.head<2>().norm() * LookDirection(look, p, tracks_, t_s, options_.unseen_look_weight,
+                                                 options_.unseen_look_range_m, options_.unseen_look_after_s,
+                                                 options_.tracker.max_coast_s);
+  }
+  const control::YawReference yaw = control::YawAlongPath(look, yaw_ref_, tick_dt, options_.yaw_rate_max_radps, 0.3);
   yaw_ref_ = yaw.yaw_rad;
   last_tick_s_ = t_s;
   const control::MpcCommand& mc = mpc_result_.command;

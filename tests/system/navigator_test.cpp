@@ -5,6 +5,7 @@
 #include <cmath>
 #include <limits>
 #include <string>
+#include <vector>
 
 #include "dynfly/system/navigator.hpp"
 
@@ -108,6 +109,53 @@ TEST(NavigatorInput, TheBackEndNeverEmitsANonFiniteCommand) {
     EXPECT_LE(c.thrust_n, o.max_thrust_n + 1e-9);
     EXPECT_LE(c.w_cmd_B.cwiseAbs().maxCoeff(), o.max_body_rate_radps + 1e-9);
   }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Where the camera looks: along the path, or turned towards a track that left the view.
+
+TrackedObstacle TrackAt(const Eigen::Vector3d& c_W, double last_seen_s) {
+  TrackedObstacle t;
+  t.box.center_W = c_W;
+  t.last_seen_s = last_seen_s;
+  return t;
+}
+
+double YawOf(const Eigen::Vector3d& d) { return std::atan2(d.y(), d.x()); }
+
+TEST(LookDirection, FollowsThePathWithoutAnUnseenTrackAhead) {
+  const Eigen::Vector3d p(0.0, 0.0, 2.0);
+  const Eigen::Vector3d path(3.0, 0.0, 0.5);  // its vertical part does not count
+  const double t = 10.0;
+  const auto look = [&](const std::vector<TrackedObstacle>& tracks) {
+    return LookDirection(path, p, tracks, t, 1.0, 6.0, 0.1, 1.0);
+  };
+  EXPECT_TRUE(look({}).isApprox(Eigen::Vector3d(1.0, 0.0, 0.0)));
+  EXPECT_TRUE(look({TrackAt({3.0, 3.0, 2.0}, t - 0.05)}).isApprox(Eigen::Vector3d::UnitX()));  // seen just now
+  EXPECT_TRUE(look({TrackAt({3.0, 3.0, 2.0}, t - 1.5)}).isApprox(Eigen::Vector3d::UnitX()));   // gone too long
+  EXPECT_TRUE(look({TrackAt({-2.0, 3.0, 2.0}, t - 0.5)}).isApprox(Eigen::Vector3d::UnitX()));  // behind
+  EXPECT_TRUE(look({TrackAt({6.0, 3.0, 2.0}, t - 0.5)}).isApprox(Eigen::Vector3d::UnitX()));   // 6.7 m: too far
+  // A path with no horizontal part is returned as it is.
+  EXPECT_TRUE(LookDirection({0.0, 0.0, 1.0}, p, {TrackAt({3.0, 3.0, 2.0}, t - 0.5)}, t, 1.0, 6.0, 0.1, 1.0)
+                  .isApprox(Eigen::Vector3d::UnitZ()));
+}
+
+TEST(LookDirection, TurnsToTheBisectorTowardsTheNearestTrackThatLeftTheView) {
+  const Eigen::Vector3d p(1.0, 2.0, 2.0);
+  const double t = 5.0;
+  // Path along +x; an unseen track 45 degrees to the left (3 m ahead, 3 m left), another one
+  // farther to the right: the look turns half way to the nearer one, 22.5 degrees.
+  const std::vector<TrackedObstacle> tracks = {TrackAt(p + Eigen::Vector3d(5.0, -3.0, 0.0), t - 0.3),
+                                               TrackAt(p + Eigen::Vector3d(3.0, 3.0, 1.0), t - 0.4)};
+  const Eigen::Vector3d d = LookDirection({2.0, 0.0, 0.0}, p, tracks, t, 1.0, 6.0, 0.1, 1.0);
+  EXPECT_NEAR(d.norm(), 1.0, 1e-12);
+  EXPECT_NEAR(d.z(), 0.0, 1e-12);
+  EXPECT_NEAR(YawOf(d), 0.5 * std::atan2(3.0, 3.0), 1e-9);
+  // Weight 0 keeps the path; a larger weight turns further, short of the track itself.
+  EXPECT_NEAR(YawOf(LookDirection({2.0, 0.0, 0.0}, p, tracks, t, 0.0, 6.0, 0.1, 1.0)), 0.0, 1e-12);
+  const double yaw3 = YawOf(LookDirection({2.0, 0.0, 0.0}, p, tracks, t, 3.0, 6.0, 0.1, 1.0));
+  EXPECT_GT(yaw3, 0.5 * std::atan2(3.0, 3.0));
+  EXPECT_LT(yaw3, std::atan2(3.0, 3.0));
 }
 
 }  // namespace

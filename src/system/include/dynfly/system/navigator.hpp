@@ -54,6 +54,14 @@ struct NavigatorOptions {
   int reference_lead_steps = 1;         // reference n is the path point at t + n dt (docs/system.md); spec 40 reads 0
   double retry_period_s = 0.2;          // after a failed search, retry at most this often; our choice
   double yaw_rate_max_radps = 2.0;      // yaw follows the path at most this fast; our choice
+  // With a camera (the detector preset's view is a pinhole), the yaw also looks at a track that
+  // has left the view: one unseen for unseen_look_after_s up to the tracker's max_coast_s, its
+  // last center ahead within unseen_look_range_m, turns the camera to path direction +
+  // unseen_look_weight x the direction to it (1: the bisector), so an object turning out of the
+  // view is seen coming back (docs/system.md). Weight 0: off. Ours.
+  double unseen_look_weight = 1.0;
+  double unseen_look_range_m = 6.0;
+  double unseen_look_after_s = 0.1;
   double attitude_gain_per_s = 4.0;     // rate-mode attitude feedback to the flat attitude; our choice
   bool corridor_retry = true;  // a failed corridor QP is solved again with less of the corridor (docs/system.md); ours
   bool corridor_retry_narrow = true;   // first with the robot's polytope on every step, then on the first steps; ours
@@ -81,6 +89,15 @@ struct NavigatorStats {
   std::uint64_t refused_frames = 0;
   std::string last_error;               // the last refused input
 };
+
+// The horizontal direction the camera should look at time t_s from p_W: `path_dir_W` (its
+// horizontal part, unit) turned towards the nearest track that has not been seen for at least
+// after_s and at most max_unseen_s and whose last center lies ahead of p_W (positive along the
+// path) within range_m: the unit vector along path + weight x towards it. The path's direction
+// when no track qualifies, or when the path's direction has no horizontal part.
+Eigen::Vector3d LookDirection(const Eigen::Vector3d& path_dir_W, const Eigen::Vector3d& p_W,
+                              const std::vector<TrackedObstacle>& tracks, double t_s, double weight, double range_m,
+                              double after_s, double max_unseen_s);
 
 class Navigator {
  public:
