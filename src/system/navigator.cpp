@@ -94,8 +94,9 @@ Eigen::Vector3d LookDirection(const Eigen::Vector3d& path_dir_W, const Eigen::Ve
     nearest = dist;
     toward = d / dist;
   }
+  if (!(nearest < std::numeric_limits<double>::infinity()) || weight == 0.0) return path_dir_W;
   const Eigen::Vector2d dir = fwd + weight * toward;
-  if (!(dir.norm() > 1e-9)) return Eigen::Vector3d(fwd.x(), fwd.y(), 0.0);
+  if (!(dir.norm() > 1e-9)) return path_dir_W;
   const Eigen::Vector2d u = dir.normalized();
   return Eigen::Vector3d(u.x(), u.y(), 0.0);
 }
@@ -385,9 +386,9 @@ RateThrustCommand Navigator::Tick(double t_s) {
   // all around keeps the path's direction (measured, docs/system.md).
   if (options_.unseen_look_weight > 0.0 && view_.fov.kind == FieldOfView::Kind::kPinhole &&
       look.head<2>().norm() >= 0.3) {
-    look = look.head<2>().norm() * LookDirection(look, p, tracks_, t_s, options_.unseen_look_weight,
-                                                 options_.unseen_look_range_m, options_.unseen_look_after_s,
-                                                 options_.tracker.max_coast_s);
+    // Unchanged (bit for bit) when no track qualifies, so flights without one fly as before.
+    look = LookDirection(look, p, tracks_, t_s, options_.unseen_look_weight, options_.unseen_look_range_m,
+                         options_.unseen_look_after_s, options_.tracker.max_coast_s);
   }
   const control::YawReference yaw = control::YawAlongPath(look, yaw_ref_, tick_dt, options_.yaw_rate_max_radps, 0.3);
   yaw_ref_ = yaw.yaw_rad;

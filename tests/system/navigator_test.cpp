@@ -130,11 +130,12 @@ TEST(LookDirection, FollowsThePathWithoutAnUnseenTrackAhead) {
   const auto look = [&](const std::vector<TrackedObstacle>& tracks) {
     return LookDirection(path, p, tracks, t, 1.0, 6.0, 0.1, 1.0);
   };
-  EXPECT_TRUE(look({}).isApprox(Eigen::Vector3d(1.0, 0.0, 0.0)));
-  EXPECT_TRUE(look({TrackAt({3.0, 3.0, 2.0}, t - 0.05)}).isApprox(Eigen::Vector3d::UnitX()));  // seen just now
-  EXPECT_TRUE(look({TrackAt({3.0, 3.0, 2.0}, t - 1.5)}).isApprox(Eigen::Vector3d::UnitX()));   // gone too long
-  EXPECT_TRUE(look({TrackAt({-2.0, 3.0, 2.0}, t - 0.5)}).isApprox(Eigen::Vector3d::UnitX()));  // behind
-  EXPECT_TRUE(look({TrackAt({6.0, 3.0, 2.0}, t - 0.5)}).isApprox(Eigen::Vector3d::UnitX()));   // 6.7 m: too far
+  // The path's direction itself, bit for bit (so flights without such a track are unchanged).
+  EXPECT_EQ(look({}), path);
+  EXPECT_EQ(look({TrackAt({3.0, 3.0, 2.0}, t - 0.05)}), path);  // seen just now
+  EXPECT_EQ(look({TrackAt({3.0, 3.0, 2.0}, t - 1.5)}), path);   // gone too long
+  EXPECT_EQ(look({TrackAt({-2.0, 3.0, 2.0}, t - 0.5)}), path);  // behind
+  EXPECT_EQ(look({TrackAt({6.0, 3.0, 2.0}, t - 0.5)}), path);   // 6.7 m: too far
   // A path with no horizontal part is returned as it is.
   EXPECT_TRUE(LookDirection({0.0, 0.0, 1.0}, p, {TrackAt({3.0, 3.0, 2.0}, t - 0.5)}, t, 1.0, 6.0, 0.1, 1.0)
                   .isApprox(Eigen::Vector3d::UnitZ()));

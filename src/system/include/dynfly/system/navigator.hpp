@@ -93,8 +93,9 @@ struct NavigatorStats {
 // The horizontal direction the camera should look at time t_s from p_W: `path_dir_W` (its
 // horizontal part, unit) turned towards the nearest track that has not been seen for at least
 // after_s and at most max_unseen_s and whose last center lies ahead of p_W (positive along the
-// path) within range_m: the unit vector along path + weight x towards it. The path's direction
-// when no track qualifies, or when the path's direction has no horizontal part.
+// path) within range_m: the horizontal unit vector along path + weight x towards it.
+// path_dir_W itself, unchanged, when no track qualifies, the weight is 0 or the path's direction
+// has no horizontal part.
 Eigen::Vector3d LookDirection(const Eigen::Vector3d& path_dir_W, const Eigen::Vector3d& p_W,
                               const std::vector<TrackedObstacle>& tracks, double t_s, double weight, double range_m,
                               double after_s, double max_unseen_s);
