@@ -854,10 +854,11 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
     return px < 0 ? n_blocks - 1 : static_cast<std::size_t>((px / m.geo.width / 4) * bw + (px % m.geo.width) / 4);
   };
   std::size_t same_block = 0;  // consecutive points in the same block
-  for (std::size_t j = 0; j < n_valid; ++j) {
+  for (std::size_t j = 0, prev = n_blocks; j < n_valid; ++j) {
     const std::size_t b = block_of(j);
     ++m.block_start[b + 1];
-    same_block += (j > 0 && b == block_of(j - 1)) ? 1 : 0;
+    same_block += b == prev ? 1 : 0;
+    prev = b;
   }
   m.order.resize(n_valid);
   if (2 * same_block >= n_valid) {
@@ -873,7 +874,6 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
     const auto j = static_cast<std::size_t>(oj);
     const auto i = static_cast<std::size_t>(m.input_index[j]);
     const Point& pt = points_S[i];
-    const Eigen::Vector3f p_S(pt.x, pt.y, pt.z);
     const double t_p = stamp_s + std::max(0.0F, pt.dt_s);
     PendingPoint pp;
     pp.p_W = m.p_W[i];

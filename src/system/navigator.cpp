@@ -381,16 +381,19 @@ RateThrustCommand Navigator::Tick(double t_s) {
     yaw_init_ = true;
   }
   const double tick_dt = last_tick_s_ > -1e8 ? std::clamp(t_s - last_tick_s_, 0.0, 0.1) : 0.0;
+  // Below this horizontal distance to the reference's end the yaw is held (YawAlongPath).
+  constexpr double kMinYawHorizontalM = 0.3;
   Eigen::Vector3d look = reference_.back() - p;
   // Only a sensor with a bounded horizontal view (a camera) gains by turning: a LiDAR that sees
   // all around keeps the path's direction (measured, docs/system.md).
   if (options_.unseen_look_weight > 0.0 && view_.fov.kind == FieldOfView::Kind::kPinhole &&
-      look.head<2>().norm() >= 0.3) {
+      look.head<2>().norm() >= kMinYawHorizontalM) {
     // Unchanged (bit for bit) when no track qualifies, so flights without one fly as before.
     look = LookDirection(look, p, tracks_, t_s, options_.unseen_look_weight, options_.unseen_look_range_m,
                          options_.unseen_look_after_s, options_.tracker.max_coast_s);
   }
-  const control::YawReference yaw = control::YawAlongPath(look, yaw_ref_, tick_dt, options_.yaw_rate_max_radps, 0.3);
+  const control::YawReference yaw =
+      control::YawAlongPath(look, yaw_ref_, tick_dt, options_.yaw_rate_max_radps, kMinYawHorizontalM);
   yaw_ref_ = yaw.yaw_rad;
   last_tick_s_ = t_s;
   const control::MpcCommand& mc = mpc_result_.command;
