@@ -74,7 +74,53 @@ Status NavigatorOptions::Validate() const {
        check::NonNegative("unseen_look_weight", unseen_look_weight),
        check::NonNegative("unseen_look_range_m", unseen_look_range_m),
        check::NonNegative("unseen_look_after_s", unseen_look_after_s),
-       check::NonNegative("attitude_gain_per_s", attitude_gain_per_s)});
+       check::NonNegative("attitude_gain_per_s", attitude_gain_per_s),
+       check::NonNegative("avoid_clearance_m", avoid_clearance_m), check::NonNegative("avoid_range_m", avoid_range_m),
+       check::NonNegative("avoid_horizon_s", avoid_horizon_s),
+       check::InRange("avoid_max_rows_per_step", avoid_max_rows_per_step, 0, 16)});
+}
+
+void AvoidanceRows(const Eigen::Vector3d& q_W, const Eigen::Vector3d& p_W, const std::vector<TrackedObstacle>& tracks,
+                   const std::vector<Eigen::Vector3d>& centers_W, double range_m, double clearance_m, int max_rows,
+                   std::vector<control::HalfSpace>& rows) {
+  rows.clear();
+  constexpr int kMaxRows = 16;
+  max_rows = std::min(max_rows, kMaxRows);
+  if (max_rows <= 0) return;
+  // The nearest max_rows tracks within range of q (a partial insertion: few tracks).
+  struct Near {
+    double dist;
+    std::size_t k;
+  };
+  Near nearest[kMaxRows];
+  int count = 0;
+  for (std::size_t k = 0; k < tracks.size() && k < centers_W.size(); ++k) {
+    const double dist = (q_W - centers_W[k]).norm();
+    if (!(dist <= range_m) || !centers_W[k].allFinite()) continue;
+    int at = std::min(count, max_rows);
+    while (at > 0 && nearest[at - 1].dist > dist) {
+      if (at < max_rows) nearest[at] = nearest[at - 1];
+      --at;
+    }
+    if (at < max_rows) {
+      nearest[at] = {dist, k};
+      count = std::min(count + 1, max_rows);
+    }
+  }
+  for (int i = 0; i < count; ++i) {
+    const Eigen::Vector3d& o = centers_W[nearest[i].k];
+    Eigen::Vector3d u = q_W - o;
+    // q on the center (no side to keep): away from it towards the robot, else up.
+    if (u.norm() < 1e-6) u = p_W - o;
+    if (u.norm() < 1e-6) u = Eigen::Vector3d::UnitZ();
+    u.normalize();
+    // The box's extent along u (its support function): the plane touches the box, not the
+    // sphere around it, so a long object (a car) does not push the plan away along its width.
+    const Eigen::Vector3d& h = tracks[nearest[i].k].box.half_size;
+    const double r = u.cwiseAbs().dot(h) + clearance_m;
+    // u . p >= u . o + r, as n' p <= d.
+    rows.push_back({-u, -(u.dot(o) + r)});
+  }
 }
 
 Eigen::Vector3d LookDirection(const Eigen::Vector3d& path_dir_W, const Eigen::Vector3d& p_W,
@@ -117,6 +163,8 @@ Navigator::Navigator(const NavigatorOptions& options) : options_(options) {
   mpc_input_.obstacles_W.resize(n);
   for (auto& c : mpc_input_.corridor) c.reserve(64);
   for (auto& o : mpc_input_.obstacles_W) o.reserve(16);
+  avoid_rows_.resize(n);
+  for (auto& r : avoid_rows_) r.reserve(static_cast<std::size_t>(options_.avoid_max_rows_per_step));
 }
 
 Navigator::~Navigator() = default;
@@ -317,14 +365,42 @@ RateThrustCommand Navigator::Tick(double t_s) {
     SetCorridorRows(corridor_.count > 0 ? &corridor_.polytopes[polytope] : nullptr, mpc_input_.corridor[k]);
     auto& obs = mpc_input_.obstacles_W[k];
     obs.clear();
+    avoid_rows_[k].clear();
     if (options_.planner != Planner::kIpc) {
       const double tk = t_s + (k + 1) * dt;
       for (const TrackedObstacle& tr : tracks_) obs.push_back(tr.prediction.Position(tk));
+      if ((k + 1) * dt <= options_.avoid_horizon_s + 1e-9) {
+        const Eigen::Vector3d q = mpc_->has_plan() ? mpc_->PlanAt(tk).p_W : p;
+        AvoidanceRows(q, p, tracks_, obs, options_.avoid_range_m, options_.avoid_clearance_m,
+                      options_.avoid_max_rows_per_step, avoid_rows_[k]);
+      }
     }
+  }
+  // The avoidance rows, nearest steps first, as far as the MPC's preallocated rows allow.
+  int free_rows = options_.mpc.max_corridor_rows;
+  for (const auto& c : mpc_input_.corridor) free_rows -= static_cast<int>(c.size());
+  for (int k = 0; k < n; ++k) {
+    auto& rows = avoid_rows_[k];
+    rows.resize(static_cast<std::size_t>(std::clamp(free_rows, 0, static_cast<int>(rows.size()))));
+    free_rows -= static_cast<int>(rows.size());
+    mpc_input_.corridor[k].insert(mpc_input_.corridor[k].end(), rows.begin(), rows.end());
   }
   mpc_result_ = mpc_->Solve(mpc_input_);
   tick_times_.mpc_ms = mpc_result_.total_us / 1000.0;
   tick_times_.qp_ms = mpc_result_.qp_solve_us / 1000.0;
+  bool any_avoid = false;
+  for (const auto& r : avoid_rows_) any_avoid = any_avoid || !r.empty();
+  if (any_avoid && mpc_result_.status != control::MpcStatus::kOptimal && mpc_result_.input.ok()) {
+    // The avoidance rows contradict the corridor (or the dynamics): the static corridor comes
+    // first, so solve without them (the obstacle cost of eq. 4 remains).
+    for (int k = 0; k < n; ++k) {
+      const int polytope = std::min(step_polytope_[k], corridor_.count - 1);
+      SetCorridorRows(corridor_.count > 0 ? &corridor_.polytopes[polytope] : nullptr, mpc_input_.corridor[k]);
+    }
+    mpc_result_ = mpc_->Solve(mpc_input_);
+    tick_times_.mpc_ms += mpc_result_.total_us / 1000.0;
+    tick_times_.qp_ms += mpc_result_.qp_solve_us / 1000.0;
+  }
   if (mpc_result_.status != control::MpcStatus::kOptimal && corridor_.count > 0 && options_.corridor_retry &&
       mpc_result_.input.ok()) {
     // The corridor rows contradict each other or the dynamics (typically where the reference

@@ -159,5 +159,82 @@ TEST(LookDirection, TurnsToTheBisectorTowardsTheNearestTrackThatLeftTheView) {
   EXPECT_LT(yaw3, std::atan2(3.0, 3.0));
 }
 
+// ---------------------------------------------------------------------------------------------
+// Avoidance rows: half-spaces that keep one MPC step out of the predicted tracks.
+
+TrackedObstacle BoxTrack(const Eigen::Vector3d& c_W, const Eigen::Vector3d& half) {
+  TrackedObstacle t;
+  t.box.center_W = c_W;
+  t.box.half_size = half;
+  return t;
+}
+
+bool Inside(const control::HalfSpace& h, const Eigen::Vector3d& x) { return h.n.dot(x) <= h.d + 1e-12; }
+
+TEST(AvoidanceRows, KeepTheStepOutOfTheTrackOnThePlansSide) {
+  const Eigen::Vector3d o(4.0, 1.0, 2.0);
+  const std::vector<TrackedObstacle> tracks = {BoxTrack(o, {0.4, 0.4, 0.4})};
+  const std::vector<Eigen::Vector3d> centers = {o};
+  const Eigen::Vector3d q = o + Eigen::Vector3d(0.6, -0.8, 0.0);  // the last plan: 1 m away
+  std::vector<control::HalfSpace> rows;
+  AvoidanceRows(q, Eigen::Vector3d::Zero(), tracks, centers, 1.5, 0.35, 3, rows);
+  ASSERT_EQ(rows.size(), 1U);
+  const Eigen::Vector3d u(0.6, -0.8, 0.0);
+  // The boundary lies the box's extent along u (0.4 x 1.4 = 0.56) + 0.35 from the center.
+  const double r = 0.4 * (0.6 + 0.8) + 0.35;
+  EXPECT_FALSE(Inside(rows[0], o));
+  EXPECT_FALSE(Inside(rows[0], o + (r - 0.01) * u));
+  EXPECT_TRUE(Inside(rows[0], o + (r + 0.01) * u));
+  EXPECT_TRUE(Inside(rows[0], q));
+  // The box's corner that faces q is kept out too.
+  EXPECT_FALSE(Inside(rows[0], o + Eigen::Vector3d(0.4, -0.4, 0.0)));
+}
+
+TEST(AvoidanceRows, ALongObjectPushesByItsWidthNotItsLength) {
+  // A car, 4.5 m long along x, 1.8 m wide: the plan beside it keeps 0.9 + 0.35 m from its
+  // center line, not the 2.6 m a sphere around it would ask.
+  const Eigen::Vector3d o(10.0, 0.0, 0.7);
+  const std::vector<TrackedObstacle> tracks = {BoxTrack(o, {2.25, 0.9, 0.7})};
+  std::vector<control::HalfSpace> rows;
+  AvoidanceRows(o + Eigen::Vector3d(0.0, 1.4, 0.0), o, tracks, {o}, 1.5, 0.35, 3, rows);
+  ASSERT_EQ(rows.size(), 1U);
+  EXPECT_TRUE(Inside(rows[0], o + Eigen::Vector3d(0.0, 1.26, 0.0)));
+  EXPECT_FALSE(Inside(rows[0], o + Eigen::Vector3d(0.0, 1.24, 0.0)));
+}
+
+TEST(AvoidanceRows, OnlyTheNearestTracksInRange) {
+  const Eigen::Vector3d q(0.0, 0.0, 2.0);
+  std::vector<TrackedObstacle> tracks;
+  std::vector<Eigen::Vector3d> centers;
+  for (const double d : {1.4, 0.5, 2.0, 1.0}) {  // 2.0 m is out of range
+    centers.push_back(q + Eigen::Vector3d(d, 0.0, 0.0));
+    tracks.push_back(BoxTrack(centers.back(), {0.1, 0.1, 0.1}));
+  }
+  std::vector<control::HalfSpace> rows;
+  AvoidanceRows(q, q, tracks, centers, 1.5, 0.2, 16, rows);
+  EXPECT_EQ(rows.size(), 3U);
+  // Two rows: the tracks at 0.5 and 1.0 m, nearest first (each row's boundary is 0.3 m short
+  // of its center, towards q).
+  AvoidanceRows(q, q, tracks, centers, 1.5, 0.2, 2, rows);
+  ASSERT_EQ(rows.size(), 2U);
+  EXPECT_NEAR(rows[0].d, 0.5 - 0.3, 1e-12);
+  EXPECT_NEAR(rows[1].d, 1.0 - 0.3, 1e-12);
+  EXPECT_TRUE(rows[0].n.isApprox(Eigen::Vector3d::UnitX()));
+  AvoidanceRows(q, q, tracks, centers, 1.5, 0.2, 0, rows);
+  EXPECT_TRUE(rows.empty());
+}
+
+TEST(AvoidanceRows, APlanOnTheCenterIsPushedTowardsTheRobotOrUp) {
+  const Eigen::Vector3d o(3.0, 0.0, 2.0);
+  const std::vector<TrackedObstacle> tracks = {BoxTrack(o, {0.3, 0.3, 0.3})};
+  std::vector<control::HalfSpace> rows;
+  AvoidanceRows(o, Eigen::Vector3d(0.0, 0.0, 2.0), tracks, {o}, 1.5, 0.35, 3, rows);
+  ASSERT_EQ(rows.size(), 1U);
+  EXPECT_TRUE(rows[0].n.isApprox(Eigen::Vector3d::UnitX()));  // keep on the robot's side (-x)
+  AvoidanceRows(o, o, tracks, {o}, 1.5, 0.35, 3, rows);
+  ASSERT_EQ(rows.size(), 1U);
+  EXPECT_TRUE(rows[0].n.isApprox(-Eigen::Vector3d::UnitZ()));  // above it
+}
+
 }  // namespace
 }  // namespace dynfly::system

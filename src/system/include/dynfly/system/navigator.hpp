@@ -63,6 +63,18 @@ struct NavigatorOptions {
   double unseen_look_range_m = 6.0;
   double unseen_look_after_s = 0.1;
   double attitude_gain_per_s = 4.0;     // rate-mode attitude feedback to the flat attitude; our choice
+  // Avoidance rows (ours; docs/system.md). Eq. 4's obstacle cost pulls the MPC's plan away from
+  // the predicted obstacles; these half-spaces keep it out of them: for every step n within
+  // avoid_horizon_s and every track whose predicted center o_n lies within avoid_range_m of the
+  // last plan's position q_n at that time (the robot's position without a plan), p_n stays at
+  // least the track box's extent along u = (q_n - o_n) / |q_n - o_n| + avoid_clearance_m from
+  // o_n along u, for the nearest avoid_max_rows_per_step tracks of the step. Rows the corridor
+  // contradicts are dropped for the tick (the corridor comes first). 0 rows: off.
+  double avoid_clearance_m = 0.35;  // the vehicle's collision radius 0.25 + 0.1
+  double avoid_range_m = 1.5;
+  double avoid_horizon_s =
+      0.6;  // measured: over the whole horizon the pendulum's wrong predictions cost forest_dynamic
+  int avoid_max_rows_per_step = 3;
   bool corridor_retry = true;  // a failed corridor QP is solved again with less of the corridor (docs/system.md); ours
   bool corridor_retry_narrow = true;   // first with the robot's polytope on every step, then on the first steps; ours
   int corridor_retry_short_steps = 5;  // those first steps (0: skip that level); measured on forest_dynamic
@@ -89,6 +101,15 @@ struct NavigatorStats {
   std::uint64_t refused_frames = 0;
   std::string last_error;               // the last refused input
 };
+
+// The avoidance rows of one MPC step (NavigatorOptions avoid_*): for the nearest max_rows
+// (at most 16) tracks whose predicted centers (centers_W, aligned with tracks) lie within range_m
+// of q_W, the last plan's position at the step, the half-space keeping the step's position at
+// least the track box's extent along u + clearance_m from the center along u = unit(q - center);
+// when q is on the center, u = unit(p_W - center), else up.
+void AvoidanceRows(const Eigen::Vector3d& q_W, const Eigen::Vector3d& p_W, const std::vector<TrackedObstacle>& tracks,
+                   const std::vector<Eigen::Vector3d>& centers_W, double range_m, double clearance_m, int max_rows,
+                   std::vector<control::HalfSpace>& rows);
 
 // The horizontal direction the camera should look at time t_s from p_W: `path_dir_W` (its
 // horizontal part, unit) turned towards the nearest track that has not been seen for at least
@@ -157,6 +178,7 @@ class Navigator {
   double yaw_ref_ = 0.0;
   bool yaw_init_ = false;
   std::vector<control::HalfSpace> own_rows_;  // the corridor retry's rows of the robot's polytope
+  std::vector<std::vector<control::HalfSpace>> avoid_rows_;  // per MPC step: the avoidance rows
   double last_tick_s_ = -1e9;
 
   // Scratch reused across frames and ticks.
