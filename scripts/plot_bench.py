@@ -30,9 +30,11 @@ def main(folder):
             ax.text(b.get_x() + b.get_width() / 2, v + 0.02, f"{v:.2f}", ha="center", fontsize=8)
     ax.set_xticks([k + width * (len(planners) - 1) / 2 for k in range(len(scenes))])
     ax.set_xticklabels(scenes)
-    ax.set_ylim(0, 1.12)
+    # Room above the bars for the legend, so it never covers a bar's value.
+    ax.set_ylim(0, 1.32)
+    ax.set_yticks([0.0, 0.2, 0.4, 0.6, 0.8, 1.0])
     ax.set_ylabel("success rate")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper center", ncol=len(planners), frameon=False)
     ax.set_title("success rate per planner")
     fig.tight_layout()
     fig.savefig(os.path.join(folder, "success_rate.png"), dpi=120)
