@@ -115,7 +115,8 @@ void AvoidanceRows(const Eigen::Vector3d& q_W, const Eigen::Vector3d& p_W, const
     if (u.norm() < 1e-6) u = Eigen::Vector3d::UnitZ();
     u.normalize();
     // The box's extent along u (its support function): the plane touches the box, not the
-    // sphere around it, so a long object (a car) does not push the plan away along its width.
+    // sphere around it, so a long object (a car) beside the plan pushes it away by its half
+    // width, not its half length.
     const Eigen::Vector3d& h = tracks[nearest[i].k].box.half_size;
     const double r = u.cwiseAbs().dot(h) + clearance_m;
     // u . p >= u . o + r, as n' p <= d.

@@ -72,8 +72,8 @@ struct NavigatorOptions {
   // contradicts are dropped for the tick (the corridor comes first). 0 rows: off.
   double avoid_clearance_m = 0.35;  // the vehicle's collision radius 0.25 + 0.1
   double avoid_range_m = 1.5;
-  double avoid_horizon_s =
-      0.6;  // measured: over the whole horizon the pendulum's wrong predictions cost forest_dynamic
+  // Measured: over the whole horizon the pendulum's wrong predictions cost forest_dynamic.
+  double avoid_horizon_s = 0.6;
   int avoid_max_rows_per_step = 3;
   bool corridor_retry = true;  // a failed corridor QP is solved again with less of the corridor (docs/system.md); ours
   bool corridor_retry_narrow = true;   // first with the robot's polytope on every step, then on the first steps; ours
