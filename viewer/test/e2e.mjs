@@ -508,7 +508,11 @@ async function main() {
     await page.waitForTimeout(400);
     const st6 = await hookState(page);
     await page.click('#dv-play');
+    // On a slow machine a short flight can reach its end (which stops the playback) before that
+    // click, which then plays it again from the start: pause for the checks that follow.
+    for (let k = 0; k < 3 && (await hookState(page)).playing; k++) await page.click('#dv-play');
     check('inlined: play button', st6.playing && st6.currentFrame > st5.currentFrame, `frame ${st5.currentFrame} -> ${st6.currentFrame}`);
+    check('inlined: play button pauses', !(await hookState(page)).playing);
 
     // a layer toggle with a real click
     await page.evaluate((i) => window.dynflyViewer.setFrame(i), mid);
