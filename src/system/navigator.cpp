@@ -395,8 +395,8 @@ RateThrustCommand Navigator::Tick(double t_s) {
     // The avoidance rows contradict the corridor (or the dynamics): the static corridor comes
     // first, so solve without them (the obstacle cost of eq. 4 remains).
     for (int k = 0; k < n; ++k) {
-      const int polytope = std::min(step_polytope_[k], corridor_.count - 1);
-      SetCorridorRows(corridor_.count > 0 ? &corridor_.polytopes[polytope] : nullptr, mpc_input_.corridor[k]);
+      auto& rows = mpc_input_.corridor[k];  // the avoidance rows are its last ones
+      rows.resize(rows.size() - avoid_rows_[k].size());
     }
     mpc_result_ = mpc_->Solve(mpc_input_);
     tick_times_.mpc_ms += mpc_result_.total_us / 1000.0;
