@@ -284,6 +284,9 @@ DetectorOptions DetectorOptions::Preset(const std::string& name) {
   DetectorOptions o;
   if (name == "mid360") {
     o.free_space_range_m = 40.0;  // the simulated Mid-360's range (scene forest_dynamic)
+    // Its rosette leaves pixels of an image unsampled among returns (measured on the flown
+    // forest_dynamic recordings, docs/detect.md).
+    o.free_max_filled_neighbours = 0;
     // Measured on flown forest_dynamic recordings (docs/detect.md): with the seen-static check,
     // growth adds tree and ground points more often than missed object points.
     o.grow = false;
@@ -376,6 +379,7 @@ Status DetectorOptions::Validate() const {
       NonNegative("k_depth_per_m", k_depth_per_m),
       InRange("free_space_range_m", free_space_range_m, 0.0, 1e3),
       InRange("free_margin_m", free_margin_m, -1.0, 100.0),
+      InRange("free_max_filled_neighbours", free_max_filled_neighbours, 0, 8),
       InRange("free_hfov_deg", free_hfov_deg, 0.0, 179.0),
       InRange("free_vfov_deg", free_vfov_deg, 0.0, 179.0),
       InRange("free_el_min_deg", free_el_min_deg, -90.0, 90.0),
@@ -521,6 +525,18 @@ bool NotAnEdge(const ImageGeometry& geo, const DepthImage& img, const StoredPoin
   });
 }
 
+// At most max_filled of the 8 neighbours of pixel i hold points (8: true without a look).
+bool FreeAround(const ImageGeometry& geo, const DepthImage& img, std::size_t i, int max_filled) {
+  if (max_filled >= 8) return true;
+  const int col = static_cast<int>(i) % geo.width;
+  const int row = static_cast<int>(i) / geo.width;
+  int filled = 0;  // pixel i itself is empty
+  return !geo.ForWindow(col, row, 1, 1, [&](int j) {
+    filled += img.cells[static_cast<std::size_t>(j)].count > 0 ? 1 : 0;
+    return filled > max_filled;
+  });
+}
+
 // Test 1 against one image: p occludes its static background.
 // `free`: the image is closed and free space counts as background at geo.free_range.
 bool OccludesStatic(const ImageGeometry& geo, const DepthImage& img, const Pixel& px, const DetectorOptions& o,
@@ -531,7 +547,8 @@ bool OccludesStatic(const ImageGeometry& geo, const DepthImage& img, const Pixel
       lo = std::min(lo, img.cells[i].static_min);
       hi = std::max(hi, img.cells[i].static_max);
       surface = true;
-    } else if (free && img.cells[i].count == 0 && geo.in_view[i] != 0) {
+    } else if (free && img.cells[i].count == 0 && geo.in_view[i] != 0 &&
+               FreeAround(geo, img, i, o.free_max_filled_neighbours)) {
       lo = std::min(lo, geo.free_range);
       hi = std::max(hi, geo.free_range);
     }

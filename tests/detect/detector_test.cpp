@@ -741,6 +741,55 @@ TEST(DetectorFreeSpace, AStillBallEnteringTheRangeStaysStatic) {
   EXPECT_EQ(c.frame_dyn, 0);
 }
 
+// A gap of a scan pattern (the Mid-360's rosette leaves pixels of an image unsampled among its
+// returns) is not a view of free space. A static sensor sees a surface 9.2 m away on a block of
+// 7 x 7 depth-image pixels whose centre pixel the pattern never samples, for 2.5 s; then one
+// point at 12 m in that pixel, behind the surface: background seen past its edge, not an
+// object. Counted as free space (free_max_filled_neighbours 8) the empty pixel makes the point
+// occlude "free space" in every closed image; the preset's 0 judges it against the surface
+// around, which it does not occlude. Returns the probe's label.
+PointLabel ProbeBehindAGap(int free_max_filled_neighbours, int* test_fired) {
+  DetectorOptions o = DetectorOptions::Preset("mid360");
+  o.free_max_filled_neighbours = free_max_filled_neighbours;
+  MovingPointDetector det(o);
+  const auto dir = [&](int col, int row) {  // the centre of depth-image pixel (col, row)
+    return Ray(o.az_min_deg * kDeg + (col + 0.5) * o.hor_res_rad, o.el_min_deg * kDeg + (row + 0.5) * o.ver_res_rad);
+  };
+  const int c0 = 209, r0 = 40;  // azimuth about 0, elevation about 26 degrees
+  const Pose T_WS = Pose::FromXyzRpy({0.0, 0.0, 1.0}, 0.0, 0.0, 0.0);
+  FrameLabels labels;
+  std::vector<Point> pts;
+  for (int k = 0; k <= 25; ++k) {
+    pts.clear();
+    for (int c = c0 - 3; c <= c0 + 3; ++c) {
+      for (int r = r0 - 3; r <= r0 + 3; ++r) {
+        if (c == c0 && r == r0) continue;
+        const V3 d = dir(c, r);
+        pts.push_back(
+            Point{static_cast<float>(9.2 * d.x), static_cast<float>(9.2 * d.y), static_cast<float>(9.2 * d.z), 0.0F});
+      }
+    }
+    if (k == 25) {
+      const V3 d = dir(c0, r0);
+      pts.push_back(
+          Point{static_cast<float>(12.0 * d.x), static_cast<float>(12.0 * d.y), static_cast<float>(12.0 * d.z), 0.0F});
+    }
+    EXPECT_TRUE(det.Detect(0.1 * k, T_WS, pts, labels).ok());
+  }
+  *test_fired = labels.test.back();
+  return labels.point_out.back();
+}
+
+TEST(DetectorFreeSpace, AGapAmongReturnsIsNotFreeSpace) {
+  ASSERT_EQ(DetectorOptions::Preset("mid360").free_max_filled_neighbours, 0);
+  int fired_preset = -1, fired_all = -1;
+  EXPECT_EQ(ProbeBehindAGap(0, &fired_preset), PointLabel::kStatic);
+  EXPECT_EQ(fired_preset, 0);
+  // What the check is for: with every empty pixel free, test 1 fires on the probe.
+  EXPECT_EQ(ProbeBehindAGap(8, &fired_all), PointLabel::kDynamic);
+  EXPECT_EQ(fired_all, 1);
+}
+
 // Tests 2 and 3: motion along the beam, against the sky
 
 // A ball of radius 0.4 m on the ray of elevation 12 degrees from the sensor at (0, 0, 1), and

@@ -100,6 +100,10 @@ struct DetectorOptions {
   double free_el_min_deg = -7.0;       // spherical: sensor elevation range (Mid-360)
   double free_el_max_deg = 52.0;
   double free_margin_m = -1.0;  // test 1 margin in front of free space only; < 0: a surface's; ours (depth camera 0.3)
+  // An empty pixel is free space only if at most this many of its 8 neighbours hold points: an
+  // empty pixel among returns is a gap of a scan pattern that did not sample it, not a view of
+  // empty space (8: every empty pixel; ours, Mid-360 0, docs/detect.md).
+  int free_max_filled_neighbours = 8;
   // Test 1: occlusion of static background.
   double enter_max_m = 0.5;            // p must lie this far in front of the static points; reference enter_max_thr1
   double enter_min_m = 2.0;            // or static points this much nearer (p seen through a gap); reference enter_min_thr1
@@ -190,6 +194,8 @@ struct DetectorOptions {
     v("free_el_max_deg", s.free_el_max_deg, "deg", "spherical view: highest elevation");
     v("free_margin_m", s.free_margin_m, "m",
       "test 1 margin in front of free-space background; negative: the same as a surface's");
+    v("free_max_filled_neighbours", s.free_max_filled_neighbours, "-",
+      "an empty pixel is free space only if at most this many of its 8 neighbours hold points");
     v("enter_max_m", s.enter_max_m, "m", "test 1: distance in front of the static background to occlude it");
     v("enter_min_m", s.enter_min_m, "m", "test 1: or static points this much nearer and others farther");
     v("k_depth_per_m", s.k_depth_per_m, "m/m", "test 1: growth of the occlusion margin with range");
