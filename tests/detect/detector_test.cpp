@@ -752,8 +752,12 @@ PointLabel ProbeBehindAGap(int free_max_filled_neighbours, int* test_fired) {
   DetectorOptions o = DetectorOptions::Preset("mid360");
   o.free_max_filled_neighbours = free_max_filled_neighbours;
   MovingPointDetector det(o);
-  const auto dir = [&](int col, int row) {  // the centre of depth-image pixel (col, row)
-    return Ray(o.az_min_deg * kDeg + (col + 0.5) * o.hor_res_rad, o.el_min_deg * kDeg + (row + 0.5) * o.ver_res_rad);
+  // The point at range_m along the centre of depth-image pixel (col, row).
+  const auto point_at = [&](int col, int row, double range_m) {
+    const V3 d =
+        Ray(o.az_min_deg * kDeg + (col + 0.5) * o.hor_res_rad, o.el_min_deg * kDeg + (row + 0.5) * o.ver_res_rad);
+    return Point{static_cast<float>(range_m * d.x), static_cast<float>(range_m * d.y),
+                 static_cast<float>(range_m * d.z), 0.0F};
   };
   const int c0 = 209, r0 = 40;  // azimuth about 0, elevation about 26 degrees
   const Pose T_WS = Pose::FromXyzRpy({0.0, 0.0, 1.0}, 0.0, 0.0, 0.0);
@@ -763,17 +767,10 @@ PointLabel ProbeBehindAGap(int free_max_filled_neighbours, int* test_fired) {
     pts.clear();
     for (int c = c0 - 3; c <= c0 + 3; ++c) {
       for (int r = r0 - 3; r <= r0 + 3; ++r) {
-        if (c == c0 && r == r0) continue;
-        const V3 d = dir(c, r);
-        pts.push_back(
-            Point{static_cast<float>(9.2 * d.x), static_cast<float>(9.2 * d.y), static_cast<float>(9.2 * d.z), 0.0F});
+        if (c != c0 || r != r0) pts.push_back(point_at(c, r, 9.2));
       }
     }
-    if (k == 25) {
-      const V3 d = dir(c0, r0);
-      pts.push_back(
-          Point{static_cast<float>(12.0 * d.x), static_cast<float>(12.0 * d.y), static_cast<float>(12.0 * d.z), 0.0F});
-    }
+    if (k == 25) pts.push_back(point_at(c0, r0, 12.0));
     EXPECT_TRUE(det.Detect(0.1 * k, T_WS, pts, labels).ok());
   }
   *test_fired = labels.test.back();
