@@ -69,11 +69,16 @@ double Percentile(std::vector<double> v, double q) {
 }
 
 // A* from each start to the scene's goal (30, 0, 2), projected onto the window border, then
-// pruning; round-robin over the maps and starts.
+// pruning; round-robin over the maps and starts. Argument 1: the default clearance cost (and
+// the pruning that keeps it, as the Navigator runs them); 0: clearance_weight 0.
 void BM_AStarPrunePaperScene2(benchmark::State& state) {
   auto& maps = SceneMaps();
+  SearchOptions so;
+  if (state.range(0) == 0) so.clearance_weight = 0.0;
+  const ClearanceProbes probes(maps[0].map->options().resolution_m, so.clearance_near_m, so.clearance_far_m);
+  const ClearanceProbes* prune_probes = so.clearance_weight > 0.0 ? &probes : nullptr;
   std::vector<std::unique_ptr<AStar>> searchers;
-  for (auto& m : maps) searchers.push_back(std::make_unique<AStar>(*m.map));
+  for (auto& m : maps) searchers.push_back(std::make_unique<AStar>(*m.map, so));
   SearchResult r;
   Path pruned;
   pruned.reserve(4096);
@@ -86,7 +91,7 @@ void BM_AStarPrunePaperScene2(benchmark::State& state) {
     const Eigen::Vector3d& start = starts[(k / maps.size()) % starts.size()];
     SteadyTimer timer;
     searchers[mi]->Search(start, goal, r);
-    if (r.status == SearchStatus::kFound) PrunePath(*maps[mi].map, r.path, map::UnknownIs::kFree, pruned);
+    if (r.status == SearchStatus::kFound) PrunePath(*maps[mi].map, r.path, map::UnknownIs::kFree, pruned, prune_probes);
     ms.push_back(timer.ElapsedMs());
     benchmark::DoNotOptimize(pruned.data());
     found += r.status == SearchStatus::kFound;
@@ -102,7 +107,7 @@ void BM_AStarPrunePaperScene2(benchmark::State& state) {
   state.counters["pruned_nodes"] = static_cast<double>(nodes) / static_cast<double>(std::max<std::size_t>(found, 1));
   state.counters["memory_mb"] = static_cast<double>(searchers[0]->MemoryBytes()) / 1e6;
 }
-BENCHMARK(BM_AStarPrunePaperScene2)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_AStarPrunePaperScene2)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
 // One polytope around a 2 m seed on the flight line from 5,000 static points of the scene's
 // clutter near it (a random subset of the occupied cells in the seed's box).

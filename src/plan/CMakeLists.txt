@@ -1,3 +1,3 @@
 dynfly_add_library(plan
-  SOURCES astar.cpp path.cpp corridor.cpp
+  SOURCES astar.cpp clearance.cpp path.cpp corridor.cpp
   PUBLIC_DEPS dynfly::map)

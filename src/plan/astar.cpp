@@ -48,12 +48,15 @@ const char* ToString(SearchStatus s) {
 }
 
 Status SearchOptions::Validate() const {
-  Status s = check::First({check::InRange("tie_breaker", tie_breaker, 0.0, 0.5),
-                           check::InRange("heuristic_weight", heuristic_weight, 1.0, 10.0),
-                           check::InRange("max_expansions", max_expansions, 1, 1e9),
-                           check::InRange("max_time_ms", max_time_ms, 0.0, 1e6), check::Finite("bounds_min_m", bounds_min_m),
-                           check::Finite("bounds_max_m", bounds_max_m), check::InRange("goal_margin_m", goal_margin_m, 0.0, 100.0),
-                           check::InRange("max_snap_m", max_snap_m, 0.0, 10.0)});
+  Status s = check::First(
+      {check::InRange("tie_breaker", tie_breaker, 0.0, 0.5),
+       check::InRange("heuristic_weight", heuristic_weight, 1.0, 10.0),
+       check::InRange("max_expansions", max_expansions, 1, 1e9), check::InRange("max_time_ms", max_time_ms, 0.0, 1e6),
+       check::Finite("bounds_min_m", bounds_min_m), check::Finite("bounds_max_m", bounds_max_m),
+       check::InRange("goal_margin_m", goal_margin_m, 0.0, 100.0), check::InRange("max_snap_m", max_snap_m, 0.0, 10.0),
+       check::InRange("clearance_weight", clearance_weight, 0.0, 100.0),
+       check::InRange("clearance_near_m", clearance_near_m, 0.0, 5.0),
+       check::InRange("clearance_far_m", clearance_far_m, 0.0, 5.0)});
   if (!s.ok()) return s;
   if (!(bounds_max_m.array() >= bounds_min_m.array()).all()) {
     return Status::Invalid("bounds_max_m " + FormatFieldValue(bounds_max_m) + " must be >= bounds_min_m " +
@@ -68,6 +71,10 @@ AStar::AStar(const map::OccupancyMap& map, const SearchOptions& options)
   const std::size_t cells = static_cast<std::size_t>(n_.x()) * n_.y() * n_.z();
   nodes_.assign(cells, Node{0.0f, kUntouched});
   parent_.assign(cells, 0);
+  level_.assign(cells, 0);
+  clearance_ = ClearanceProbes(map.options().resolution_m, options_.clearance_near_m, options_.clearance_far_m);
+  const float w = static_cast<float>(options_.clearance_weight);
+  level_factor_ = {1.0f, 1.0f + 0.5f * w, 1.0f + w};
   touched_.resize(cells);
   heap_.resize(std::min<std::size_t>(cells, 26u * static_cast<std::size_t>(options_.max_expansions) + 1));
   h_scale_ = static_cast<float>(options_.heuristic_weight * (1.0 + options_.tie_breaker));
@@ -81,8 +88,8 @@ AStar::AStar(const map::OccupancyMap& map, const SearchOptions& options)
 }
 
 std::size_t AStar::MemoryBytes() const {
-  return nodes_.capacity() * sizeof(Node) + parent_.capacity() + touched_.capacity() * sizeof(std::uint32_t) +
-         heap_.capacity() * sizeof(HeapEntry) +
+  return nodes_.capacity() * sizeof(Node) + parent_.capacity() + level_.capacity() +
+         touched_.capacity() * sizeof(std::uint32_t) + heap_.capacity() * sizeof(HeapEntry) +
          snap_offsets_.capacity() * sizeof(Eigen::Vector3i);
 }
 
@@ -249,6 +256,7 @@ void AStar::Search(const Eigen::Vector3d& start_W, const Eigen::Vector3d& goal_W
   touched_[touched_count_++] = start_id;
   HeapPush(start_id, Heuristic(start_u.x(), start_u.y(), start_u.z()));
   const std::uint32_t heap_capacity = static_cast<std::uint32_t>(heap_.size());
+  const bool clearance = options_.clearance_weight > 0.0;
   bool found = false;
   while (heap_size_ > 0) {
     const std::uint32_t id = HeapPop();
@@ -272,7 +280,6 @@ void AStar::Search(const Eigen::Vector3d& start_W, const Eigen::Vector3d& goal_W
       const std::uint32_t nid = static_cast<std::uint32_t>(static_cast<std::int32_t>(id) + delta[k]);
       Node& nb = nodes_[nid];
       if (nb.state == kClosed) continue;
-      const float ng = g + m.cost;
       if (nb.state == kUntouched) {
         touched_[touched_count_++] = nid;
         if (!Passable(vx, vy, vz)) {
@@ -282,10 +289,15 @@ void AStar::Search(const Eigen::Vector3d& start_W, const Eigen::Vector3d& goal_W
         if (heap_size_ >= heap_capacity) {
           return finish(SearchStatus::kBudgetExceeded, "the open set outgrew its capacity");
         }
+        level_[nid] = clearance ? static_cast<std::uint8_t>(clearance_.Level(map_, vx, vy, vz, unknown_)) : 0;
+        const float ng = g + m.cost * level_factor_[level_[nid]];
         nb.g = ng;
         parent_[nid] = static_cast<std::uint8_t>(k);
         HeapPush(nid, ng + Heuristic(vx, vy, vz));
-      } else if (ng < nb.g) {
+        continue;
+      }
+      const float ng = g + m.cost * level_factor_[level_[nid]];
+      if (ng < nb.g) {
         const std::uint32_t pos = nb.state - 1;
         const float h = heap_[pos].f - nb.g;
         nb.g = ng;
@@ -297,7 +309,8 @@ void AStar::Search(const Eigen::Vector3d& start_W, const Eigen::Vector3d& goal_W
   if (!found) return finish(SearchStatus::kNoPath, "the goal is not reachable from the start in the window");
 
   // Walk the parents back to the start.
-  result.cost_m = static_cast<double>(nodes_[goal_id].g) * res;
+  // (The search's g holds the clearance-weighted cost; cost_m is the grid length.)
+  double length_cells = 0.0;
   std::uint32_t id = goal_id;
   while (true) {
     const int ux = static_cast<int>(id) / (ny * nz);
@@ -305,8 +318,10 @@ void AStar::Search(const Eigen::Vector3d& start_W, const Eigen::Vector3d& goal_W
     const int uz = static_cast<int>(id) % nz;
     result.path.push_back(center_of(Eigen::Vector3i(ux, uy, uz)));
     if (id == start_id) break;
+    length_cells += moves[parent_[id]].cost;
     id = static_cast<std::uint32_t>(static_cast<std::int32_t>(id) - delta[parent_[id]]);
   }
+  result.cost_m = length_cells * res;
   std::reverse(result.path.begin(), result.path.end());
   // The exact ends where they lie in the end cells.
   if (!result.start_snapped) result.path.front() = start_W;

@@ -30,20 +30,45 @@ bool SegmentFree(const map::OccupancyMap& map, const Eigen::Vector3d& a, const E
   return LatticeRunFree(map, a, b, unknown);
 }
 
-void PrunePath(const map::OccupancyMap& map, const Path& path, map::UnknownIs unknown, Path& out) {
+namespace {
+
+// Does no point of a-b (sampled every half cell) lie in a cell of clearance level above `allowed`?
+bool SegmentKeepsClearance(const map::OccupancyMap& map, const ClearanceProbes& clearance, const Eigen::Vector3d& a,
+                           const Eigen::Vector3d& b, map::UnknownIs unknown, int allowed) {
+  if (allowed >= 2) return true;
+  const double step = 0.5 * map.options().resolution_m;
+  const int samples = static_cast<int>(std::ceil((b - a).norm() / step));
+  for (int k = 1; k < samples; ++k) {
+    if (clearance.Level(map, a + (static_cast<double>(k) / samples) * (b - a), unknown) > allowed) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+void PrunePath(const map::OccupancyMap& map, const Path& path, map::UnknownIs unknown, Path& out,
+               const ClearanceProbes* clearance) {
   out.clear();
   if (path.size() <= 2) {
     out = path;
     return;
   }
+  const std::size_t n = path.size();
+  const auto level = [&](std::size_t k) { return clearance ? clearance->Level(map, path[k], unknown) : 2; };
   // Greedy shortcutting over every node (a corner-only list would lack the intermediate nodes
   // the best shortcut of a detour ends on).
   std::size_t i = 0;
-  const std::size_t n = path.size();
   out.push_back(path.front());
   while (i + 1 < n) {
     std::size_t j = i + 1;
-    while (j + 1 < n && SegmentFree(map, path[i], path[j + 1], unknown)) ++j;
+    int allowed = level(j);
+    while (j + 1 < n) {
+      const int next_allowed = std::max(allowed, level(j + 1));
+      if (!SegmentFree(map, path[i], path[j + 1], unknown)) break;
+      if (clearance && !SegmentKeepsClearance(map, *clearance, path[i], path[j + 1], unknown, next_allowed)) break;
+      allowed = next_allowed;
+      ++j;
+    }
     out.push_back(path[j]);
     i = j;
   }

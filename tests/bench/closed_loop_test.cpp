@@ -230,18 +230,31 @@ TEST(ClosedLoop, AFailedCorridorQpIsSolvedAgainWithLessOfTheCorridor) {
   // retry the command comes from a QP of the tick almost always; without it those ticks replay
   // the last plan. The retry first keeps the robot's polytope (on every step, then on the first
   // steps), and only then drops the corridor. The oracle planner keeps perception out of it.
+  // The front end runs without its clearance cost: the plain paths hug the boxes, so the QPs
+  // fail often enough in 6 s to exercise every level (with the cost, the polytope as drawn
+  // was no longer dropped on this flight).
   sim::Scene scene = sim::LoadScene("paper_scene2");
   scene.sensor.width_px = 80;
   scene.sensor.height_px = 60;
   scene.time_limit_s = 6.0;
   TrialOptions with;
   with.planner = system::Planner::kDynIpcOracle;
+  with.configure = [](system::NavigatorOptions& o) { o.search.clearance_weight = 0.0; };
   TrialOptions drop_only = with;
-  drop_only.configure = [](system::NavigatorOptions& o) { o.corridor_retry_narrow = false; };
+  drop_only.configure = [](system::NavigatorOptions& o) {
+    o.search.clearance_weight = 0.0;
+    o.corridor_retry_narrow = false;
+  };
   TrialOptions without = with;
-  without.configure = [](system::NavigatorOptions& o) { o.corridor_retry = false; };
+  without.configure = [](system::NavigatorOptions& o) {
+    o.search.clearance_weight = 0.0;
+    o.corridor_retry = false;
+  };
   TrialOptions as_drawn = with;  // the robot's polytope as the corridor drew it
-  as_drawn.configure = [](system::NavigatorOptions& o) { o.corridor_retry_stoppable = false; };
+  as_drawn.configure = [](system::NavigatorOptions& o) {
+    o.search.clearance_weight = 0.0;
+    o.corridor_retry_stoppable = false;
+  };
   const TrialResult a = RunTrial(scene, with);
   const TrialResult d = RunTrial(scene, drop_only);
   const TrialResult b = RunTrial(scene, without);

@@ -4,6 +4,7 @@
 
 #include <atomic>
 #include <cstdlib>
+#include <functional>
 #include <new>
 #include <queue>
 
@@ -29,6 +30,7 @@ void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 namespace dynfly::plan {
 namespace {
 
+using testing::DijkstraCells;
 using testing::Occupy;
 using testing::RandomCells;
 using testing::SmallWindow;
@@ -42,55 +44,15 @@ SearchOptions Untimed() {
   return o;
 }
 
+// The spec's graph: edge cost = length (no clearance cost), for the comparisons with Dijkstra.
 SearchOptions WholeWindow(double weight = 1.0) {
   SearchOptions o = Untimed();
   o.heuristic_weight = weight;
+  o.clearance_weight = 0.0;
   o.bounds_min_m.z() = -100.0;
   o.bounds_max_m.z() = 100.0;
   o.goal_margin_m = 0.0;
   return o;
-}
-
-// Dijkstra over the same graph (window cells in the band, 26 moves, passable = not Blocked):
-// the optimal cost in cells from a to b, or -1 if unreachable.
-double DijkstraCells(const map::OccupancyMap& m, const Cell& a, const Cell& b, map::UnknownIs unknown, double z_min, double z_max) {
-  const Eigen::Vector3i n = m.size(), lo = m.window_min();
-  const auto id = [&](const Cell& c) {
-    const Eigen::Vector3i u = c - lo;
-    return (static_cast<std::size_t>(u.x()) * n.y() + u.y()) * n.z() + u.z();
-  };
-  const auto ok = [&](const Cell& c) {
-    const double z = m.CellCenter(c).z();
-    return m.InWindow(c) && z >= z_min - 1e-9 && z <= z_max + 1e-9 && !m.Blocked(c, unknown);
-  };
-  std::vector<double> dist(static_cast<std::size_t>(n.prod()), 1e300);
-  using Item = std::pair<double, std::size_t>;
-  std::priority_queue<Item, std::vector<Item>, std::greater<>> open;
-  std::vector<Cell> cell_of(dist.size());
-  dist[id(a)] = 0.0;
-  cell_of[id(a)] = a;
-  open.push({0.0, id(a)});
-  while (!open.empty()) {
-    const auto [d, i] = open.top();
-    open.pop();
-    if (d > dist[i]) continue;
-    const Cell c = cell_of[i];
-    if (c == b) return d;
-    for (int dx = -1; dx <= 1; ++dx)
-      for (int dy = -1; dy <= 1; ++dy)
-        for (int dz = -1; dz <= 1; ++dz) {
-          if (!dx && !dy && !dz) continue;
-          const Cell v = c + Cell(dx, dy, dz);
-          if (!ok(v)) continue;
-          const double nd = d + std::sqrt(static_cast<double>(dx * dx + dy * dy + dz * dz));
-          if (nd < dist[id(v)]) {
-            dist[id(v)] = nd;
-            cell_of[id(v)] = v;
-            open.push({nd, id(v)});
-          }
-        }
-  }
-  return -1.0;
 }
 
 // Every node free in both layers and every step a 26-neighbour move.
@@ -138,7 +100,8 @@ TEST(AStar, CostEqualsDijkstraOnRandomMaps) {
     const double density = trial < 30 ? 0.15 + 0.01 * trial : 0.45;
     Occupy(fresh, robot, RandomCells(fresh, density, rng));
     AStar a2(fresh, so);
-    std::uniform_int_distribution<int> ux(0, fresh.size().x() - 1), uy(0, fresh.size().y() - 1), uz(0, fresh.size().z() - 1);
+    std::uniform_int_distribution<int> ux(0, fresh.size().x() - 1), uy(0, fresh.size().y() - 1),
+        uz(0, fresh.size().z() - 1);
     // Free start and goal cells, far apart.
     Cell a, b;
     do a = fresh.window_min() + Eigen::Vector3i(ux(rng), uy(rng), uz(rng));
@@ -326,7 +289,8 @@ TEST(AStar, BlockedStartAndGoalMoveToTheNearestFreeCell) {
       for (int dy = -10; dy <= 10; ++dy)
         for (int dz = -10; dz <= 10; ++dz) {
           const Cell v = s + Cell(dx, dy, dz);
-          if (m.InWindow(v) && !m.Blocked(v, map::UnknownIs::kFree)) nearest = std::min(nearest, Eigen::Vector3d(dx, dy, dz).norm());
+          if (m.InWindow(v) && !m.Blocked(v, map::UnknownIs::kFree))
+            nearest = std::min(nearest, Eigen::Vector3d(dx, dy, dz).norm());
         }
     EXPECT_NEAR((got - s).cast<double>().norm(), nearest, 1e-9);
     ++checked;
@@ -378,7 +342,8 @@ TEST(AStar, FlightBandConfinesThePath) {
   so.bounds_min_m.z() = 0.3;
   so.bounds_max_m.z() = 1.2;
   AStar low(m, so);
-  EXPECT_EQ(low.Search(Eigen::Vector3d(-1.5, 0.05, 1.05), Eigen::Vector3d(1.5, 0.05, 1.05)).status, SearchStatus::kNoPath);
+  EXPECT_EQ(low.Search(Eigen::Vector3d(-1.5, 0.05, 1.05), Eigen::Vector3d(1.5, 0.05, 1.05)).status,
+            SearchStatus::kNoPath);
   so.bounds_max_m.z() = 2.0;
   AStar high(m, so);
   const SearchResult r = high.Search(Eigen::Vector3d(-1.5, 0.05, 1.05), Eigen::Vector3d(1.5, 0.05, 1.05));

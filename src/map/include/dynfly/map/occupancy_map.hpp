@@ -145,6 +145,11 @@ class OccupancyMap {
     if (inflation_[li] > 0 || dynamic_[li] != 0) return true;
     return unknown == UnknownIs::kOccupied && !occupied_[li] && log_odds_[li] > l_free_;
   }
+  // What StaticInflated(c) gives, for the window-relative slot li (no checks). O(1).
+  bool StaticInflatedLocal(std::size_t li, UnknownIs unknown) const {
+    if (inflation_[li] > 0) return true;
+    return unknown == UnknownIs::kOccupied && !occupied_[li] && log_odds_[li] > l_free_;
+  }
   // Number of occupied cells within the inflation ball of c (what StaticInflated tests).
   int InflationCount(const Cell& c) const;
 

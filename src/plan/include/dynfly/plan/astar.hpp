@@ -2,12 +2,14 @@
 //
 // Graph: the cells of the window whose centers lie in the flight box [bounds_min_m,
 // bounds_max_m] (a height band and, if given, the flying area), 26-connected,
-// edge cost = distance between cell centers (1, sqrt 2 or sqrt 3 cells). A cell is passable
+// edge cost = distance between cell centers (1, sqrt 2 or sqrt 3 cells), times the clearance
+// factor of the cell entered (1 to 1 + clearance_weight: clearance.hpp). A cell is passable
 // only if it is free in BOTH layers: not within d_rad of a static occupied cell (the map's
 // inflation) and not swept by a predicted obstacle (OccupancyMap::Blocked); unknown cells are
 // passable or not by `unknown_is_free`.
 // Heuristic: the octile distance in 3D, h = d1 + (sqrt2 - 1) d2 + (sqrt3 - sqrt2) d3 for the
-// sorted axis offsets d1 >= d2 >= d3, which is the exact cost on an empty grid (consistent),
+// sorted axis offsets d1 >= d2 >= d3, which is the exact cost on an empty grid (consistent;
+// the clearance factor only raises edge costs, so it stays a lower bound),
 // scaled by (1 + tie_breaker): among paths of nearly equal cost A* prefers the one closer to
 // the goal. It is also weighted by heuristic_weight w (weighted A*): the path found costs at
 // most w (1 + tie_breaker) times the optimum. With w = 1 the search is optimal up to the
@@ -16,17 +18,14 @@
 // paths 1.0 % longer (docs/plan.md), since 3D clutter at 0.1 m makes the optimal search fill
 // the volume in front of every box.
 // Goal outside the window (or the flight box): projected along the line from the start onto
-// the border of their intersection, `goal_margin_m` inside the window's. Start or goal in an obstacle: moved to the nearest
-// passable cell (Euclidean) within `max_snap_m`.
-// Budget: at most `max_expansions` node expansions and `max_time_ms` of wall time; exceeding
-// either returns kBudgetExceeded.
-// Memory: the search state is 9 bytes per window cell (cost, heap slot, parent move) plus a
-// list of the cells a search touched (4 bytes per cell, to reset them afterwards at a cost
-// proportional to the search) and an indexed binary heap of 8 bytes per slot, allocated once in
-// the constructor; a search allocates nothing unless the output path outgrows its capacity
-// (reserved for 4096 nodes).
-// Cost: O(E log E) for E expanded nodes (26 neighbours each); on an empty grid E is about the
-// path length in cells thanks to the tie-breaker.
+// the border of their intersection, `goal_margin_m` inside the window's. Start or goal in an obstacle: moved to the
+// nearest passable cell (Euclidean) within `max_snap_m`. Budget: at most `max_expansions` node expansions and
+// `max_time_ms` of wall time; exceeding either returns kBudgetExceeded. Memory: the search state is 10 bytes per window
+// cell (cost, heap slot, parent move, clearance) plus a list of the cells a search touched (4 bytes per cell, to reset
+// them afterwards at a cost proportional to the search) and an indexed binary heap of 8 bytes per slot, allocated once
+// in the constructor; a search allocates nothing unless the output path outgrows its capacity (reserved for 4096
+// nodes). Cost: O(E log E) for E expanded nodes (26 neighbours each); on an empty grid E is about the path length in
+// cells thanks to the tie-breaker.
 #pragma once
 
 #include <cstdint>
@@ -34,6 +33,7 @@
 
 #include "dynfly/core/options.hpp"
 #include "dynfly/map/occupancy_map.hpp"
+#include "dynfly/plan/clearance.hpp"
 
 namespace dynfly::plan {
 
@@ -49,6 +49,14 @@ struct SearchOptions {
   bool unknown_is_free = true;  // unknown cells passable: a camera sees a cone, IPC plans optimistically
   double goal_margin_m = 0.3;   // a projected goal is this far inside the window border; our choice
   double max_snap_m = 1.0;      // how far a blocked start or goal may be moved to a free cell; our choice
+  // Clearance cost (ours; docs/plan.md): a move into a cell of clearance level L (clearance.hpp:
+  // 2 with an inflated static cell clearance_near_m away, 1 with one clearance_far_m away)
+  // costs (1 + clearance_weight x L / 2) times its length, so the path keeps off the inflated
+  // obstacles where there is room and still passes a gap where there is none. 0: off.
+  // Measured over 200 closed-loop trials per scene against 0.2 / 0.4 m, 0.4 / 0.8 m and weight 2.
+  double clearance_weight = 1.0;
+  double clearance_near_m = 0.3;
+  double clearance_far_m = 0.6;
 
   template <class Self, class V>
   static void VisitFields(Self& s, V& v) {
@@ -61,6 +69,12 @@ struct SearchOptions {
     v("unknown_is_free", s.unknown_is_free, "-", "unknown cells (never observed) are passable");
     v("goal_margin_m", s.goal_margin_m, "m", "a goal outside the window is projected this far inside its border");
     v("max_snap_m", s.max_snap_m, "m", "a start or goal in an obstacle is moved to the nearest free cell within this distance");
+    v("clearance_weight", s.clearance_weight, "-",
+      "a move into a cell near the inflated static layer costs up to 1 + this times its length (0 = off)");
+    v("clearance_near_m", s.clearance_near_m, "m",
+      "an inflated static cell this far away gives a cell the full clearance cost");
+    v("clearance_far_m", s.clearance_far_m, "m",
+      "an inflated static cell this far away (none nearer) gives half of it");
   }
   Status Validate() const;
   map::UnknownIs unknown() const { return unknown_is_free ? map::UnknownIs::kFree : map::UnknownIs::kOccupied; }
@@ -134,10 +148,13 @@ class AStar {
 
   const map::OccupancyMap& map_;
   SearchOptions options_;
+  ClearanceProbes clearance_;
+  std::array<float, 3> level_factor_{1.0f, 1.0f, 1.0f};  // edge cost factor per clearance level
   map::UnknownIs unknown_;
   Eigen::Vector3i n_;
   std::vector<Node> nodes_;             // per window cell; all kUntouched between searches
   std::vector<std::uint8_t> parent_;    // per window cell: the move (0..25) that reached it
+  std::vector<std::uint8_t> level_;     // per window cell: its clearance level, set when first touched
   std::vector<std::uint32_t> touched_;  // cells written by the current search, reset at its end
   std::size_t touched_count_ = 0;
   std::vector<HeapEntry> heap_;

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "dynfly/map/occupancy_map.hpp"
+#include "dynfly/plan/clearance.hpp"
 
 namespace dynfly::plan {
 
@@ -28,7 +29,11 @@ bool SegmentFree(const map::OccupancyMap& map, const Eigen::Vector3d& a, const E
 // the middle of a straight run. The result keeps the ends, is never longer than the input
 // (triangle inequality) and every segment is free if the input's moves were. Cost: O(n)
 // segment walks of up to the path's length each. `out` may not alias `path`.
-void PrunePath(const map::OccupancyMap& map, const Path& path, map::UnknownIs unknown, Path& out);
+// With `clearance` (ours; docs/plan.md), a shortcut from node i to node j must also not pass
+// through a cell of higher clearance level than the highest of nodes i + 1 ... j: the path
+// keeps the room the clearance-weighted search gave it.
+void PrunePath(const map::OccupancyMap& map, const Path& path, map::UnknownIs unknown, Path& out,
+               const ClearanceProbes* clearance = nullptr);
 
 // Length of the polyline [m].
 double PathLength(const Path& path);
