@@ -56,7 +56,8 @@ Status SearchOptions::Validate() const {
        check::InRange("goal_margin_m", goal_margin_m, 0.0, 100.0), check::InRange("max_snap_m", max_snap_m, 0.0, 10.0),
        check::InRange("clearance_weight", clearance_weight, 0.0, 100.0),
        check::InRange("clearance_near_m", clearance_near_m, 0.0, 5.0),
-       check::InRange("clearance_far_m", clearance_far_m, 0.0, 5.0)});
+       check::InRange("clearance_far_m", clearance_far_m, 0.0, 5.0),
+       check::InRange("clearance_range_m", clearance_range_m, 0.0, 1e4)});
   if (!s.ok()) return s;
   if (!(bounds_max_m.array() >= bounds_min_m.array()).all()) {
     return Status::Invalid("bounds_max_m " + FormatFieldValue(bounds_max_m) + " must be >= bounds_min_m " +
@@ -257,6 +258,8 @@ void AStar::Search(const Eigen::Vector3d& start_W, const Eigen::Vector3d& goal_W
   HeapPush(start_id, Heuristic(start_u.x(), start_u.y(), start_u.z()));
   const std::uint32_t heap_capacity = static_cast<std::uint32_t>(heap_.size());
   const bool clearance = options_.clearance_weight > 0.0;
+  const double range_cells = options_.clearance_range_m / res;
+  const double range2_cells = range_cells * range_cells;
   bool found = false;
   while (heap_size_ > 0) {
     const std::uint32_t id = HeapPop();
@@ -289,7 +292,13 @@ void AStar::Search(const Eigen::Vector3d& start_W, const Eigen::Vector3d& goal_W
         if (heap_size_ >= heap_capacity) {
           return finish(SearchStatus::kBudgetExceeded, "the open set outgrew its capacity");
         }
-        level_[nid] = clearance ? static_cast<std::uint8_t>(clearance_.Level(map_, vx, vy, vz, unknown_)) : 0;
+        level_[nid] = 0;
+        if (clearance) {
+          const int dx = vx - start_u.x(), dy = vy - start_u.y(), dz = vz - start_u.z();
+          if (static_cast<double>(dx * dx + dy * dy + dz * dz) <= range2_cells) {
+            level_[nid] = static_cast<std::uint8_t>(clearance_.Level(map_, vx, vy, vz, unknown_));
+          }
+        }
         const float ng = g + m.cost * level_factor_[level_[nid]];
         nb.g = ng;
         parent_[nid] = static_cast<std::uint8_t>(k);

@@ -152,6 +152,22 @@ TEST(AStar, ClearanceKeepsThePathOffAPillarWhereThereIsRoomAndPruningKeepsIt) {
   EXPECT_LT(w.Closest(cut), 0.45);
 }
 
+TEST(AStar, ClearanceCostActsWithinItsRangeOfTheStartOnly) {
+  // The same pillar 2.6 m from the start: within a 3 m range the path keeps off it, with a
+  // 2 m range the search is plain there and takes the straight line.
+  const Pillar w;
+  SearchOptions near = Optimal(), short_range = Optimal();
+  near.clearance_range_m = 3.0;
+  short_range.clearance_range_m = 2.0;
+  AStar a_near(w.m, near), a_short(w.m, short_range);
+  const SearchResult r_near = a_near.Search(w.start, w.goal), r_short = a_short.Search(w.start, w.goal);
+  ASSERT_EQ(r_near.status, SearchStatus::kFound);
+  ASSERT_EQ(r_short.status, SearchStatus::kFound);
+  EXPECT_GE(w.Closest(r_near.path), 0.3 + near.clearance_near_m - 0.1 + 1e-9);
+  EXPECT_LT(w.Closest(r_short.path), 0.45);
+  EXPECT_GT(r_near.cost_m, r_short.cost_m);
+}
+
 TEST(AStar, ClearanceCostStillPassesTheOnlyGap) {
   // A wall across the window at x = 0.05 with a hole 5 x 5 cells wide: with 0.1 m inflation
   // 3 x 3 cells of it are passable, every one of clearance level 2.

@@ -18,14 +18,18 @@
 // paths 1.0 % longer (docs/plan.md), since 3D clutter at 0.1 m makes the optimal search fill
 // the volume in front of every box.
 // Goal outside the window (or the flight box): projected along the line from the start onto
-// the border of their intersection, `goal_margin_m` inside the window's. Start or goal in an obstacle: moved to the
-// nearest passable cell (Euclidean) within `max_snap_m`. Budget: at most `max_expansions` node expansions and
-// `max_time_ms` of wall time; exceeding either returns kBudgetExceeded. Memory: the search state is 10 bytes per window
-// cell (cost, heap slot, parent move, clearance) plus a list of the cells a search touched (4 bytes per cell, to reset
-// them afterwards at a cost proportional to the search) and an indexed binary heap of 8 bytes per slot, allocated once
-// in the constructor; a search allocates nothing unless the output path outgrows its capacity (reserved for 4096
-// nodes). Cost: O(E log E) for E expanded nodes (26 neighbours each); on an empty grid E is about the path length in
-// cells thanks to the tie-breaker.
+// the border of their intersection, `goal_margin_m` inside the window's. Start or goal in an
+// obstacle: moved to the nearest passable cell (Euclidean) within `max_snap_m`.
+// Budget: at most `max_expansions` node expansions and `max_time_ms` of wall time; exceeding
+// either returns kBudgetExceeded.
+// Memory: the search state is 10 bytes per window cell (cost, heap slot, parent move, clearance
+// level) plus a list of the cells a search touched (4 bytes per cell, to reset them afterwards
+// at a cost proportional to the search) and an indexed binary heap of 8 bytes per slot,
+// allocated once in the constructor; a search allocates nothing unless the output path outgrows
+// its capacity (reserved for 4096 nodes).
+// Cost: O(E log E) for E expanded nodes (26 neighbours each, plus up to 20 cell reads for the
+// clearance level of each new cell); on an empty grid E is about the path length in cells
+// thanks to the tie-breaker.
 #pragma once
 
 #include <cstdint>
@@ -53,10 +57,14 @@ struct SearchOptions {
   // 2 with an inflated static cell clearance_near_m away, 1 with one clearance_far_m away)
   // costs (1 + clearance_weight x L / 2) times its length, so the path keeps off the inflated
   // obstacles where there is room and still passes a gap where there is none. 0: off.
-  // Measured over 200 closed-loop trials per scene against 0.2 / 0.4 m, 0.4 / 0.8 m and weight 2.
+  // Only cells within clearance_range_m of the start have a level: the part of the path the
+  // corridors and the MPC fly before the next replans (4.5 m at 3 m/s); beyond it the search
+  // stays greedy, which bounds its time (docs/plan.md). Measured in closed loop against 0.2 /
+  // 0.4 m, 0.4 / 0.8 m, weight 2 and ranges 3 m and unbounded.
   double clearance_weight = 1.0;
   double clearance_near_m = 0.3;
   double clearance_far_m = 0.6;
+  double clearance_range_m = 5.0;
 
   template <class Self, class V>
   static void VisitFields(Self& s, V& v) {
@@ -75,6 +83,8 @@ struct SearchOptions {
       "an inflated static cell this far away gives a cell the full clearance cost");
     v("clearance_far_m", s.clearance_far_m, "m",
       "an inflated static cell this far away (none nearer) gives half of it");
+    v("clearance_range_m", s.clearance_range_m, "m",
+      "only cells within this distance of the start have a clearance cost");
   }
   Status Validate() const;
   map::UnknownIs unknown() const { return unknown_is_free ? map::UnknownIs::kFree : map::UnknownIs::kOccupied; }
