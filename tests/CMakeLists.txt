@@ -15,12 +15,12 @@ endif()
 # The viewer end to end in Debian's headless chromium (viewer/test/e2e.mjs): a recorded run,
 # `dynfly view` both ways, the drawing, the controls and the errors.
 # Under the sanitizers the forest flight and the frame-rate measurement are left out (--no-fps),
-# and the flight is a short one (seed 17 hits a sphere at 2.95 s): an instrumented 12 s flight takes
+# and the flight is a short one (seed 25 hits a sphere at 3.02 s): an instrumented 12 s flight takes
 # 45 s, and what is under test there is the C++ of `dynfly view`, not the page.
 if(DYNFLY_VIEWER_BUILT)
   set(viewer_e2e_args "")
   if(DYNFLY_SANITIZE)
-    set(viewer_e2e_args --no-fps --seed 17)
+    set(viewer_e2e_args --no-fps --seed 25)
   endif()
   add_test(NAME viewer_e2e COMMAND ${DYNFLY_NODE} ${PROJECT_SOURCE_DIR}/viewer/test/e2e.mjs --dynfly $<TARGET_FILE:dynfly>
                                    --out ${PROJECT_BINARY_DIR}/viewer-e2e ${viewer_e2e_args})
