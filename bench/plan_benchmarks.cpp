@@ -75,10 +75,9 @@ void BM_AStarPrunePaperScene2(benchmark::State& state) {
   auto& maps = SceneMaps();
   SearchOptions so;
   if (state.range(0) == 0) so.clearance_weight = 0.0;
-  const ClearanceProbes probes(maps[0].map->options().resolution_m, so.clearance_near_m, so.clearance_far_m);
-  const ClearanceProbes* prune_probes = so.clearance_weight > 0.0 ? &probes : nullptr;
   std::vector<std::unique_ptr<AStar>> searchers;
   for (auto& m : maps) searchers.push_back(std::make_unique<AStar>(*m.map, so));
+  const ClearanceProbes* prune_probes = so.clearance_weight > 0.0 ? &searchers[0]->clearance() : nullptr;
   SearchResult r;
   Path pruned;
   pruned.reserve(4096);

@@ -59,6 +59,10 @@ Status SearchOptions::Validate() const {
        check::InRange("clearance_far_m", clearance_far_m, 0.0, 5.0),
        check::InRange("clearance_range_m", clearance_range_m, 0.0, 1e4)});
   if (!s.ok()) return s;
+  if (clearance_far_m < clearance_near_m) {
+    return Status::Invalid("clearance_far_m " + FormatFieldValue(clearance_far_m) + " must be >= clearance_near_m " +
+                           FormatFieldValue(clearance_near_m));
+  }
   if (!(bounds_max_m.array() >= bounds_min_m.array()).all()) {
     return Status::Invalid("bounds_max_m " + FormatFieldValue(bounds_max_m) + " must be >= bounds_min_m " +
                            FormatFieldValue(bounds_min_m) + " on every axis");

@@ -155,8 +155,6 @@ Navigator::Navigator(const NavigatorOptions& options) : options_(options) {
   view_.fov = detect::SensorFieldOfView(options_.detector);  // the sensor's view, as its detector preset describes it
   map_ = std::make_unique<map::OccupancyMap>(options_.map);
   astar_ = std::make_unique<plan::AStar>(*map_, options_.search);
-  clearance_ = plan::ClearanceProbes(options_.map.resolution_m, options_.search.clearance_near_m,
-                                     options_.search.clearance_far_m);
   corridor_builder_ = std::make_unique<plan::CorridorBuilder>(options_.corridor);
   mpc_ = std::make_unique<control::Mpc>(options_.mpc);
   flatness_options_.mass_kg = options_.mass_kg;
@@ -290,7 +288,7 @@ void Navigator::FrontEnd(double t_s) {
     return;
   }
   plan::PrunePath(*map_, search_.path, unknown, pruned_,
-                  options_.search.clearance_weight > 0.0 ? &clearance_ : nullptr);
+                  options_.search.clearance_weight > 0.0 ? &astar_->clearance() : nullptr);
   path_.swap(pruned_);
 }
 

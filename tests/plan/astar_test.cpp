@@ -388,6 +388,19 @@ TEST(SearchOptions, ValidateNamesTheField) {
   o = SearchOptions();
   o.tie_breaker = -1;
   EXPECT_THROW(AStar(m, o), Error);
+  // The clearance cost's fields.
+  for (const char* field : {"clearance_weight", "clearance_near_m", "clearance_range_m"}) {
+    o = SearchOptions();
+    if (std::string(field) == "clearance_weight") o.clearance_weight = -0.5;
+    if (std::string(field) == "clearance_near_m") o.clearance_near_m = std::nan("");
+    if (std::string(field) == "clearance_range_m") o.clearance_range_m = -1.0;
+    EXPECT_NE(o.Validate().message().find(field), std::string::npos) << field;
+  }
+  o = SearchOptions();
+  o.clearance_far_m = 0.2;  // nearer than clearance_near_m (0.3)
+  const std::string message = o.Validate().message();
+  EXPECT_NE(message.find("clearance_far_m"), std::string::npos) << message;
+  EXPECT_NE(message.find("clearance_near_m"), std::string::npos) << message;
 }
 
 }  // namespace

@@ -25,6 +25,7 @@ SearchOptions Optimal() {
   o.bounds_min_m.z() = -100.0;
   o.bounds_max_m.z() = 100.0;
   o.goal_margin_m = 0.0;
+  o.clearance_range_m = 1e3;  // every cell has its level (the Dijkstra oracle's costs)
   return o;
 }
 
@@ -71,7 +72,7 @@ TEST(AStar, ClearanceWeightedCostEqualsDijkstraWithTheSameCosts) {
   const SearchOptions so = Optimal();
   ASSERT_GT(so.clearance_weight, 0.0);
   const ClearanceProbes probes(0.1, so.clearance_near_m, so.clearance_far_m);
-  int found = 0, detoured = 0;
+  int found = 0, costed = 0;
   for (int trial = 0; trial < 16; ++trial) {
     map::OccupancyMap m(SmallWindow(0.1));
     ASSERT_TRUE(m.SetRobotPosition(robot).ok());
@@ -97,10 +98,10 @@ TEST(AStar, ClearanceWeightedCostEqualsDijkstraWithTheSameCosts) {
     EXPECT_GE(weighted, dijkstra * (1.0 - 1e-5)) << "trial " << trial;
     EXPECT_LE(weighted, dijkstra * (1.0 + so.tie_breaker + 1e-5)) << "trial " << trial;
     EXPECT_NEAR(r.cost_m, length, 1e-6) << "cost_m stays the path's length";
-    if (weighted > length / 0.1 + 1e-6) ++detoured;
+    if (weighted > length / 0.1 + 1e-6) ++costed;
   }
   EXPECT_GT(found, 10);
-  EXPECT_GT(detoured, 5);  // the clutter gave most searches cells with a clearance cost
+  EXPECT_GT(costed, 5);  // the clutter gave most paths cells with a clearance cost
 }
 
 // A pillar whose inflation ends 0.1 m beside the straight line from start to goal.
@@ -185,7 +186,11 @@ TEST(AStar, ClearanceCostStillPassesTheOnlyGap) {
   Occupy(m, robot, cells);
   const ClearanceProbes probes(0.1, 0.3, 0.6);
   ASSERT_FALSE(m.Blocked(wall0, kFree));
-  ASSERT_EQ(LevelOf(m, probes, wall0), 2);
+  for (int y = -1; y <= 1; ++y)
+    for (int z = -1; z <= 1; ++z) {
+      ASSERT_FALSE(m.Blocked(Cell(wall0 + Cell(0, y, z)), kFree));
+      ASSERT_EQ(LevelOf(m, probes, wall0 + Cell(0, y, z)), 2);
+    }
   AStar astar(m, Optimal());
   const SearchResult r = astar.Search(Eigen::Vector3d(-1.55, 1.05, 0.35), Eigen::Vector3d(1.55, -1.05, 1.35));
   ASSERT_EQ(r.status, SearchStatus::kFound) << r.message;

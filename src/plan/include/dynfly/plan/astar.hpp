@@ -129,6 +129,8 @@ class AStar {
   }
 
   const SearchOptions& options() const { return options_; }
+  // The clearance probes of the search (for the pruning that keeps its room).
+  const ClearanceProbes& clearance() const { return clearance_; }
   std::size_t MemoryBytes() const;
 
  private:

@@ -10,12 +10,14 @@
 // it along one of 10 probe directions (the 8 horizontal ones at 45 degrees, up and down), 1 if
 // one lies far_m along them (and none near_m), else 0. The probes of a distance r are the
 // offsets r along an axis and (r / sqrt 2, r / sqrt 2) along a horizontal diagonal, each
-// rounded to whole cells (at least one). Probes outside the window see nothing. Cost: at most
-// 20 cell reads per cell.
+// rounded to whole cells (at least one). Probes outside the window see nothing, whatever
+// `unknown` says. Each probe reads the one cell at its offset, not the cells between: a cell
+// between the two rings of an inflated layer thinner than the rings' spacing can read 0, so
+// the levels grow towards an obstacle only where its inflated layer is at least a few cells
+// thick (d_rad 0.3 m: 3 cells). Cost: at most 20 cell reads per cell.
 #pragma once
 
 #include <array>
-#include <cstdint>
 
 #include "dynfly/map/occupancy_map.hpp"
 

@@ -30,8 +30,12 @@ bool SegmentFree(const map::OccupancyMap& map, const Eigen::Vector3d& a, const E
 // (triangle inequality) and every segment is free if the input's moves were. Cost: O(n)
 // segment walks of up to the path's length each. `out` may not alias `path`.
 // With `clearance` (ours; docs/plan.md), a shortcut from node i to node j must also not pass
-// through a cell of higher clearance level than the highest of nodes i + 1 ... j: the path
-// keeps the room the clearance-weighted search gave it.
+// through a cell of higher clearance level than the highest of nodes i + 1 ... j (sampled every
+// half cell, over the whole path: the search's clearance_range_m does not limit it), so the
+// path keeps the room the clearance-weighted search gave it. The test is one-sided: once a node
+// of the run has level 2 any free shortcut over it is taken; and where the level drops away
+// from node i, the samples still in node i's cell keep the shortcut from starting there, so a
+// vertex one cell along is kept. Cost: plus up to 2 samples per cell of 20 reads each.
 void PrunePath(const map::OccupancyMap& map, const Path& path, map::UnknownIs unknown, Path& out,
                const ClearanceProbes* clearance = nullptr);
 

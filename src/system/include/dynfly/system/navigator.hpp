@@ -166,7 +166,6 @@ class Navigator {
   track::SensorView view_;  // the sensor's field of view and its pose at the current frame
   std::unique_ptr<map::OccupancyMap> map_;
   std::unique_ptr<plan::AStar> astar_;
-  plan::ClearanceProbes clearance_;  // the pruning's, as the search's
   std::unique_ptr<plan::CorridorBuilder> corridor_builder_;
   std::unique_ptr<control::Mpc> mpc_;
   control::FlatnessOptions flatness_options_;
