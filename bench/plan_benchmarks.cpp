@@ -77,7 +77,6 @@ void BM_AStarPrunePaperScene2(benchmark::State& state) {
   if (state.range(0) == 0) so.clearance_weight = 0.0;
   std::vector<std::unique_ptr<AStar>> searchers;
   for (auto& m : maps) searchers.push_back(std::make_unique<AStar>(*m.map, so));
-  const ClearanceProbes* prune_probes = so.clearance_weight > 0.0 ? &searchers[0]->clearance() : nullptr;
   SearchResult r;
   Path pruned;
   pruned.reserve(4096);
@@ -90,7 +89,8 @@ void BM_AStarPrunePaperScene2(benchmark::State& state) {
     const Eigen::Vector3d& start = starts[(k / maps.size()) % starts.size()];
     SteadyTimer timer;
     searchers[mi]->Search(start, goal, r);
-    if (r.status == SearchStatus::kFound) PrunePath(*maps[mi].map, r.path, map::UnknownIs::kFree, pruned, prune_probes);
+    if (r.status == SearchStatus::kFound)
+      PrunePath(*maps[mi].map, r.path, map::UnknownIs::kFree, pruned, searchers[mi]->clearance());
     ms.push_back(timer.ElapsedMs());
     benchmark::DoNotOptimize(pruned.data());
     found += r.status == SearchStatus::kFound;

@@ -261,7 +261,7 @@ void AStar::Search(const Eigen::Vector3d& start_W, const Eigen::Vector3d& goal_W
   touched_[touched_count_++] = start_id;
   HeapPush(start_id, Heuristic(start_u.x(), start_u.y(), start_u.z()));
   const std::uint32_t heap_capacity = static_cast<std::uint32_t>(heap_.size());
-  const bool clearance = options_.clearance_weight > 0.0;
+  const bool with_clearance = options_.clearance_weight > 0.0;
   const double range_cells = options_.clearance_range_m / res;
   const double range2_cells = range_cells * range_cells;
   bool found = false;
@@ -297,7 +297,7 @@ void AStar::Search(const Eigen::Vector3d& start_W, const Eigen::Vector3d& goal_W
           return finish(SearchStatus::kBudgetExceeded, "the open set outgrew its capacity");
         }
         level_[nid] = 0;
-        if (clearance) {
+        if (with_clearance) {
           const int dx = vx - start_u.x(), dy = vy - start_u.y(), dz = vz - start_u.z();
           if (static_cast<double>(dx * dx + dy * dy + dz * dz) <= range2_cells) {
             level_[nid] = static_cast<std::uint8_t>(clearance_.Level(map_, vx, vy, vz, unknown_));

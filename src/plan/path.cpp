@@ -63,8 +63,8 @@ void PrunePath(const map::OccupancyMap& map, const Path& path, map::UnknownIs un
     std::size_t j = i + 1;
     int allowed = level(j);
     while (j + 1 < n) {
-      const int next_allowed = std::max(allowed, level(j + 1));
       if (!SegmentFree(map, path[i], path[j + 1], unknown)) break;
+      const int next_allowed = std::max(allowed, level(j + 1));
       if (clearance && !SegmentKeepsClearance(map, *clearance, path[i], path[j + 1], unknown, next_allowed)) break;
       allowed = next_allowed;
       ++j;

@@ -287,8 +287,7 @@ void Navigator::FrontEnd(double t_s) {
     path_.clear();  // no safe path: the back end holds position
     return;
   }
-  plan::PrunePath(*map_, search_.path, unknown, pruned_,
-                  options_.search.clearance_weight > 0.0 ? &astar_->clearance() : nullptr);
+  plan::PrunePath(*map_, search_.path, unknown, pruned_, astar_->clearance());
   path_.swap(pruned_);
 }
 

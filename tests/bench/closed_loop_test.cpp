@@ -237,24 +237,21 @@ TEST(ClosedLoop, AFailedCorridorQpIsSolvedAgainWithLessOfTheCorridor) {
   scene.sensor.width_px = 80;
   scene.sensor.height_px = 60;
   scene.time_limit_s = 6.0;
-  TrialOptions with;
-  with.planner = system::Planner::kDynIpcOracle;
-  with.configure = [](system::NavigatorOptions& o) { o.search.clearance_weight = 0.0; };
-  TrialOptions drop_only = with;
-  drop_only.configure = [](system::NavigatorOptions& o) {
-    o.search.clearance_weight = 0.0;
-    o.corridor_retry_narrow = false;
+  // The oracle without the clearance cost, with `change` made to its options.
+  const auto plain = [](void (*change)(system::NavigatorOptions&)) {
+    TrialOptions t;
+    t.planner = system::Planner::kDynIpcOracle;
+    t.configure = [change](system::NavigatorOptions& o) {
+      o.search.clearance_weight = 0.0;
+      change(o);
+    };
+    return t;
   };
-  TrialOptions without = with;
-  without.configure = [](system::NavigatorOptions& o) {
-    o.search.clearance_weight = 0.0;
-    o.corridor_retry = false;
-  };
-  TrialOptions as_drawn = with;  // the robot's polytope as the corridor drew it
-  as_drawn.configure = [](system::NavigatorOptions& o) {
-    o.search.clearance_weight = 0.0;
-    o.corridor_retry_stoppable = false;
-  };
+  const TrialOptions with = plain([](system::NavigatorOptions&) {});
+  const TrialOptions drop_only = plain([](system::NavigatorOptions& o) { o.corridor_retry_narrow = false; });
+  const TrialOptions without = plain([](system::NavigatorOptions& o) { o.corridor_retry = false; });
+  // The robot's polytope as the corridor drew it.
+  const TrialOptions as_drawn = plain([](system::NavigatorOptions& o) { o.corridor_retry_stoppable = false; });
   const TrialResult a = RunTrial(scene, with);
   const TrialResult d = RunTrial(scene, drop_only);
   const TrialResult b = RunTrial(scene, without);

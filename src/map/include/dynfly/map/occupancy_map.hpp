@@ -142,8 +142,7 @@ class OccupancyMap {
     return tab[ux] + tab[n_.x() + uy] + tab[n_.x() + n_.y() + uz];
   }
   bool BlockedLocal(std::size_t li, UnknownIs unknown) const {
-    if (inflation_[li] > 0 || dynamic_[li] != 0) return true;
-    return unknown == UnknownIs::kOccupied && !occupied_[li] && log_odds_[li] > l_free_;
+    return dynamic_[li] != 0 || StaticInflatedLocal(li, unknown);
   }
   // What StaticInflated(c) gives, for the window-relative slot li (no checks). O(1).
   bool StaticInflatedLocal(std::size_t li, UnknownIs unknown) const {

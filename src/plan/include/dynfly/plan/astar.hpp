@@ -129,8 +129,9 @@ class AStar {
   }
 
   const SearchOptions& options() const { return options_; }
-  // The clearance probes of the search (for the pruning that keeps its room).
-  const ClearanceProbes& clearance() const { return clearance_; }
+  // The clearance probes of the search, for the pruning that keeps its room; null when the
+  // search has no clearance cost (clearance_weight 0).
+  const ClearanceProbes* clearance() const { return options_.clearance_weight > 0.0 ? &clearance_ : nullptr; }
   std::size_t MemoryBytes() const;
 
  private:
