@@ -95,7 +95,8 @@ nlohmann::ordered_json ToJson(const bench::DetectEvalResult& r) {
   j["memory_mb"] = r.memory_mb;
   j["point_out"] = ScoreJson(r.point_out);
   j["frame_out"] = ScoreJson(r.frame_out);
-  j["tests_fired"] = {{"test1", r.stats.fired1}, {"test2", r.stats.fired2}, {"test3", r.stats.fired3}};
+  j["tests_fired"] = {
+      {"test1", r.stats.fired1}, {"test2", r.stats.fired2}, {"test3", r.stats.fired3}, {"test4", r.stats.fired4}};
   j["clusters"] = {{"kept", r.stats.clusters_kept}, {"dropped", r.stats.clusters_dropped}};
   j["points_skipped_non_finite"] = r.stats.skipped_points;
   j["points_out_of_range"] = r.stats.out_of_range;

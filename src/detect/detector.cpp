@@ -33,6 +33,12 @@ inline float FastAtan2(float y, float x) {
 }
 
 constexpr std::uint16_t kAlwaysSeenMs = 65535;
+// StoredPoint::state: held out of the static map without being dynamic (a suspect), static,
+// or dynamic of generation state - kDynamic (test 4: 0 where tests 1-3 fired).
+constexpr std::uint8_t kHeld = 0;
+constexpr std::uint8_t kStatic = 1;
+constexpr std::uint8_t kDynamic = 2;
+constexpr std::uint8_t kNoGeneration = 255;
 
 // One point stored in a depth image.
 struct StoredPoint {
@@ -44,7 +50,7 @@ struct StoredPoint {
   std::int32_t pixel = 0;
   std::uint16_t frame = 0;               // serial of the frame it came from, modulo 2^16 (an image holds far fewer)
   std::uint16_t age_ms = kAlwaysSeenMs;  // how long its surface had been seen at capture (kAlwaysSeenMs: always)
-  std::uint8_t is_static = 1;
+  std::uint8_t state = kStatic;          // kHeld, kStatic or kDynamic + generation
   std::uint8_t chain2 = 0;
   std::uint8_t chain3 = 0;
   std::uint8_t persistent = 1;  // age_ms reached static_persist_s (see the options)
@@ -66,7 +72,7 @@ struct PendingPoint {
   float dt_s = 0.0F;
   float rate2_mps = 0.0F;
   float rate3_mps = 0.0F;
-  std::uint8_t is_static = 1;
+  std::uint8_t state = kStatic;  // as StoredPoint::state
   std::uint8_t chain2 = 0;
   std::uint8_t chain3 = 0;
   std::uint8_t suspect = 0;  // occluded some image's static background without being labelled dynamic
@@ -185,6 +191,7 @@ struct PixelCell {
   float all_max = -kInf;
   std::int32_t head = -1;  // newest stored point (a list through StoredPoint::next)
   std::uint8_t count = 0;  // points stored
+  std::uint8_t min_generation = kNoGeneration;  // of its dynamic points (test 4)
 };
 static_assert(sizeof(PixelCell) == 24);
 
@@ -248,6 +255,8 @@ struct MovingPointDetector::Impl {
   std::vector<float> proj_range;
   std::vector<std::int32_t> order;        // valid points in the order the tests visit them
   std::vector<std::int32_t> block_start;  // counting sort of the points by pixel block
+  std::vector<std::uint8_t> event_generation;  // per input point: test 4 generation of an event (kNoGeneration: none)
+  std::vector<std::uint8_t> label_generation;  // per input point: generation of a frame-out dynamic label
 
   // Grows the scratch for n points projected into `images` images (capacity only grows).
   void GrowScratch(std::size_t n, int images) {
@@ -410,6 +419,9 @@ Status DetectorOptions::Validate() const {
       Positive("depth_cons_max3_m", depth_cons_max3_m),
       NonNegative("depth_cons_rad3", depth_cons_rad3),
       InRange("occluded_times3", occluded_times3, 1, 255),
+      InRange("carry_frames", carry_frames, 0, 250),
+      NonNegative("carry_depth_m", carry_depth_m),
+      NonNegative("carry_speed_mps", carry_speed_mps),
       InRange("max_window_px", max_window_px, 1, 64),
       InRange("voxel_m", voxel_m, 0.1, 10.0),  // keeps voxel keys within 21 bits a side (points within 1e5 m)
       InRange("cluster_extend", cluster_extend, 1, 3),
@@ -453,7 +465,7 @@ const StoredPoint* FirstStatic(const DepthImage& img, std::size_t i, float d, fl
   if (img.cells[i].static_min > d + tol || img.cells[i].static_max < d - tol) return nullptr;
   for (std::int32_t k = img.cells[i].head; k >= 0; k = img.points[static_cast<std::size_t>(k)].next) {
     const StoredPoint& q = img.points[static_cast<std::size_t>(k)];
-    if (q.is_static != 0 && std::fabs(q.range_m - d) <= tol && (!persistent_only || q.persistent != 0)) return &q;
+    if (q.state == kStatic && std::fabs(q.range_m - d) <= tol && (!persistent_only || q.persistent != 0)) return &q;
   }
   return nullptr;
 }
@@ -611,6 +623,42 @@ int ChainLink(const ImageGeometry& geo, const DepthImage& img, const Pixel& px, 
   return std::min(best, 255);
 }
 
+// A static point (a persistent one if asked) of the 3x3 pixels around px in `img` lies within
+// tol of its range.
+bool StaticAround(const ImageGeometry& geo, const DepthImage& img, const Pixel& px, float tol,
+                  bool persistent_only = false) {
+  const float d = px.range_m;
+  return geo.ForWindow(px.col, px.row, 1, 1, [&](int i) {
+    const PixelCell& cell = img.cells[static_cast<std::size_t>(i)];
+    return cell.static_min <= d + tol && cell.static_max >= d - tol &&
+           FirstStatic(img, static_cast<std::size_t>(i), d, tol, persistent_only) != nullptr;
+  });
+}
+
+// Test 4 against the newest image: the generation of the moving surface p continues (the least
+// of the dynamic points within range of p in the 3x3 pixels around it), or kNoGeneration when
+// none does or a static point of those pixels lies within carry_depth_m of p.
+std::uint8_t CarryGeneration(const ImageGeometry& geo, const DepthImage& img, const Pixel& px, double t_p_s,
+                             const DetectorOptions& o) {
+  const float d = px.range_m;
+  const float t_rel = static_cast<float>(t_p_s - img.open_s);
+  const auto depth = static_cast<float>(o.carry_depth_m);
+  const auto speed = static_cast<float>(o.carry_speed_mps);
+  std::uint8_t best = kNoGeneration;
+  geo.ForWindow(px.col, px.row, 1, 1, [&](int i) {
+    const PixelCell& cell = img.cells[static_cast<std::size_t>(i)];
+    if (cell.min_generation >= best) return false;
+    for (std::int32_t k = cell.head; k >= 0; k = img.points[static_cast<std::size_t>(k)].next) {
+      const StoredPoint& q = img.points[static_cast<std::size_t>(k)];
+      if (q.state < kDynamic) continue;
+      const auto g = static_cast<std::uint8_t>(q.state - kDynamic);
+      if (g < best && std::fabs(q.range_m - d) <= depth + speed * std::max(0.0F, t_rel - q.t_rel_s)) best = g;
+    }
+    return false;
+  });
+  return best == kNoGeneration || StaticAround(geo, img, px, depth) ? kNoGeneration : best;
+}
+
 }  // namespace
 
 MovingPointDetector::MovingPointDetector(const DetectorOptions& options) : options_(options) {
@@ -684,7 +732,8 @@ std::size_t MovingPointDetector::MemoryBytes() const {
   for (const PendingFrame& f : impl_->pending) bytes += f.points.capacity() * sizeof(PendingPoint);
   for (const PendingFrame& f : impl_->spare) bytes += f.points.capacity() * sizeof(PendingPoint);
   bytes += impl_->p_W.capacity() * sizeof(Eigen::Vector3f) + impl_->valid.capacity() +
-           impl_->newest_pixel.capacity() * sizeof(std::int32_t) + impl_->newest_range.capacity() * sizeof(float);
+           impl_->newest_pixel.capacity() * sizeof(std::int32_t) + impl_->newest_range.capacity() * sizeof(float) +
+           impl_->event_generation.capacity() + impl_->label_generation.capacity();
   bytes += (impl_->input_index.capacity() + impl_->proj_pixel.capacity() + impl_->order.capacity() +
             impl_->block_start.capacity()) *
            sizeof(std::int32_t);
@@ -754,7 +803,7 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
       s.next = cell.head;
       s.pixel = static_cast<std::int32_t>(idx);
       s.frame = static_cast<std::uint16_t>(f.serial);
-      s.is_static = p.is_static;
+      s.state = p.state;
       s.chain2 = p.chain2;
       s.chain3 = p.chain3;
       s.age_ms = static_cast<std::uint16_t>(std::min(-1e3F * p.since_s + 0.5F, static_cast<float>(kAlwaysSeenMs)));
@@ -765,9 +814,11 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
       img->newest_rel_s = std::max(img->newest_rel_s, s.t_rel_s);
       cell.all_min = std::min(cell.all_min, s.range_m);
       cell.all_max = std::max(cell.all_max, s.range_m);
-      if (s.is_static != 0) {
+      if (s.state == kStatic) {
         cell.static_min = std::min(cell.static_min, s.range_m);
         cell.static_max = std::max(cell.static_max, s.range_m);
+      } else if (s.state >= kDynamic) {
+        cell.min_generation = std::min<std::uint8_t>(cell.min_generation, s.state - kDynamic);
       }
     }
     m.spare.push_back(std::move(f));
@@ -778,6 +829,7 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
   stats_.points += n;
   if (n == 0) ++stats_.empty_frames;
   labels.point_out.assign(n, PointLabel::kStatic);
+  m.event_generation.assign(n, kNoGeneration);
   labels.test.assign(n, 0);
 
   // The frame's record for the buffer.
@@ -941,6 +993,26 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
         }
       }
     }
+    std::uint8_t generation = fired != 0 ? 0 : kNoGeneration;
+    if (fired == 0 && options_.carry_frames > 0 && n_views > 0) {
+      const Pixel newest_px = pixel_in(0, j);
+      if (newest_px.ok) {
+        std::uint8_t g = CarryGeneration(m.geo, *views[0].img, newest_px, t_p, options_);
+        // Nor on a surface an older image holds static (a box the object's frame-out box took).
+        for (int k = 1; k < n_views && g < options_.carry_frames; ++k) {
+          const Pixel px = pixel_in(k, j);
+          if (px.ok &&
+              StaticAround(m.geo, *views[k].img, px, static_cast<float>(options_.carry_depth_m), persistence)) {
+            g = kNoGeneration;
+          }
+        }
+        if (g < options_.carry_frames) {
+          fired = 4;
+          generation = static_cast<std::uint8_t>(g + 1);
+        }
+      }
+    }
+    m.event_generation[i] = generation;
     pp.suspect = (suspect && options_.hold_suspects) ? 1 : 0;
     if (persistence) {
       // A point that fired is new where it is; the others inherit.
@@ -951,7 +1023,7 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
     if (fired != 0) {
       labels.point_out[i] = PointLabel::kDynamic;
       labels.test[i] = static_cast<std::uint8_t>(fired);
-      (fired == 1 ? stats_.fired1 : fired == 2 ? stats_.fired2 : stats_.fired3) += 1;
+      (fired == 1 ? stats_.fired1 : fired == 2 ? stats_.fired2 : fired == 3 ? stats_.fired3 : stats_.fired4) += 1;
     }
     rec.points[j] = pp;
   }
@@ -971,16 +1043,21 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
       const std::int32_t px = c->pixel[i];
       return c->tol > 0.0F && px >= 0 && SeenStatic(*c->newest, static_cast<std::size_t>(px), c->range[i], c->tol);
     };
-    m.frame_out.Run(m.p_W, m.valid, seen_static, labels.point_out, serial, labels.frame_out, stats_);
+    m.frame_out.Run(m.p_W, m.valid, seen_static, labels.point_out, m.event_generation, serial, labels.frame_out,
+                    m.label_generation, stats_);
   } else {
     labels.frame_out = labels.point_out;
+    m.label_generation.assign(m.event_generation.begin(), m.event_generation.end());
   }
 
   // 4. The frame waits for the buffer delay with its final labels.
   for (std::size_t j = 0; j < n_valid; ++j) {
     const auto i = static_cast<std::size_t>(m.input_index[j]);
     PendingPoint& pp = rec.points[j];
-    pp.is_static = (labels.frame_out[i] == PointLabel::kDynamic || pp.suspect != 0) ? 0 : 1;
+    pp.state =
+        labels.frame_out[i] == PointLabel::kDynamic
+            ? static_cast<std::uint8_t>(kDynamic + std::min<int>(m.label_generation[i], kNoGeneration - kDynamic))
+            : (pp.suspect != 0 ? kHeld : kStatic);
   }
   m.pending.push_back(std::move(rec));
   return Status::Ok();

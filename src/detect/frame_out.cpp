@@ -112,9 +112,12 @@ std::size_t FrameOut::MemoryBytes() const {
 
 void FrameOut::Run(const std::vector<Eigen::Vector3f>& p_W, const std::vector<std::uint8_t>& valid,
                    const std::function<bool(std::size_t)>& seen_static, const std::vector<PointLabel>& point_out,
-                   std::uint32_t serial, std::vector<PointLabel>& labels_out, DetectorStats& stats) {
+                   const std::vector<std::uint8_t>& event_generation, std::uint32_t serial,
+                   std::vector<PointLabel>& labels_out, std::vector<std::uint8_t>& label_generation,
+                   DetectorStats& stats) {
   const std::size_t n = p_W.size();
   labels_out.assign(n, PointLabel::kStatic);
+  label_generation.assign(n, 255);
   const auto event = [&](std::size_t i) { return point_out[i] == PointLabel::kDynamic; };
   std::size_t n_event = 0;
   for (std::size_t i = 0; i < n; ++i) n_event += (valid[i] != 0 && event(i)) ? 1 : 0;
@@ -196,8 +199,8 @@ void FrameOut::Run(const std::vector<Eigen::Vector3f>& p_W, const std::vector<st
     }
   }
   for (std::size_t c = 0; c < kept; ++c) {
-    ProcessCluster(comps_[c], candidates_[c], p_W, seen_static, point_out, Mix((std::uint64_t{serial} << 20) ^ c),
-                   labels_out, stats);
+    ProcessCluster(comps_[c], candidates_[c], p_W, seen_static, point_out, event_generation,
+                   Mix((std::uint64_t{serial} << 20) ^ c), labels_out, label_generation, stats);
   }
 }
 
@@ -287,8 +290,10 @@ bool FrameOut::GroundLike(int v, const std::vector<Eigen::Vector3f>& p_W, bool h
 void FrameOut::ProcessCluster(const Component& comp, const std::vector<int>& cand,
                               const std::vector<Eigen::Vector3f>& p_W,
                               const std::function<bool(std::size_t)>& seen_static,
-                              const std::vector<PointLabel>& point_out, std::uint64_t seed,
-                              std::vector<PointLabel>& labels_out, DetectorStats& stats) {
+                              const std::vector<PointLabel>& point_out,
+                              const std::vector<std::uint8_t>& event_generation, std::uint64_t seed,
+                              std::vector<PointLabel>& labels_out, std::vector<std::uint8_t>& label_generation,
+                              DetectorStats& stats) {
   // Local voxels of the candidates, their points in CSR order.
   local_.Clear(cand.size());
   lv_coord_.clear();
@@ -387,11 +392,13 @@ void FrameOut::ProcessCluster(const Component& comp, const std::vector<int>& can
   int best_part = -1;
   int best_points = 0;
   int best_events = 0;
+  int best_generation = 255;
   for (std::size_t s = 0; s < nv; ++s) {
     if (lv_member_[s] == 0 || lv_part_[s] >= 0) continue;
     const int part = static_cast<int>(part_points.size());
     int pts = 0;
     int evs = 0;
+    int generation = 255;  // the least of its events' generations
     queue_.clear();
     queue_.push_back(static_cast<int>(s));
     lv_part_[s] = part;
@@ -400,7 +407,11 @@ void FrameOut::ProcessCluster(const Component& comp, const std::vector<int>& can
       for (int k = lv_first_[v]; k < lv_first_[v] + lv_count_[v]; ++k) {
         if (point_member_[static_cast<std::size_t>(k)] == 0) continue;
         ++pts;
-        evs += point_out[static_cast<std::size_t>(lv_points_[static_cast<std::size_t>(k)])] == PointLabel::kDynamic ? 1 : 0;
+        const auto i = static_cast<std::size_t>(lv_points_[static_cast<std::size_t>(k)]);
+        if (point_out[i] == PointLabel::kDynamic) {
+          ++evs;
+          generation = std::min<int>(generation, event_generation[i]);
+        }
       }
       for (const Eigen::Vector3i& off : ring1_) {
         const int w = local_.Find(KeyOf(lv_coord_[v] + off));
@@ -414,6 +425,7 @@ void FrameOut::ProcessCluster(const Component& comp, const std::vector<int>& can
       best_points = pts;
       best_events = evs;
       best_part = part;
+      best_generation = generation;
     }
   }
   // Trust test.
@@ -426,7 +438,9 @@ void FrameOut::ProcessCluster(const Component& comp, const std::vector<int>& can
     if (lv_part_[v] != best_part) continue;
     for (int k = lv_first_[v]; k < lv_first_[v] + lv_count_[v]; ++k) {
       if (point_member_[static_cast<std::size_t>(k)] != 0) {
-        labels_out[static_cast<std::size_t>(lv_points_[static_cast<std::size_t>(k)])] = PointLabel::kDynamic;
+        const auto i = static_cast<std::size_t>(lv_points_[static_cast<std::size_t>(k)]);
+        labels_out[i] = PointLabel::kDynamic;
+        label_generation[i] = static_cast<std::uint8_t>(best_generation);
       }
     }
   }

@@ -39,12 +39,15 @@ inline std::uint64_t PackVoxel(int x, int y, int z) {
 class FrameOut {
  public:
   void Configure(const DetectorOptions& options);
-  // Event points: those point_out labels dynamic. seen_static: points on a surface seen static
-  // before (never filled or grown into unless they are events). labels_out: static for every
-  // point but those of kept clusters.
+  // Event points: those point_out labels dynamic, each with its test-4 generation in
+  // event_generation. seen_static: points on a surface seen static before (never filled or
+  // grown into unless they are events). labels_out: static for every point but those of kept
+  // clusters; label_generation: for those, the least generation of the cluster's events (255
+  // elsewhere).
   void Run(const std::vector<Eigen::Vector3f>& p_W, const std::vector<std::uint8_t>& valid,
            const std::function<bool(std::size_t)>& seen_static, const std::vector<PointLabel>& point_out,
-           std::uint32_t serial, std::vector<PointLabel>& labels_out, DetectorStats& stats);
+           const std::vector<std::uint8_t>& event_generation, std::uint32_t serial, std::vector<PointLabel>& labels_out,
+           std::vector<std::uint8_t>& label_generation, DetectorStats& stats);
   std::size_t MemoryBytes() const;
 
  private:
@@ -58,8 +61,9 @@ class FrameOut {
   int FindRoot(int v);
   void ProcessCluster(const Component& comp, const std::vector<int>& candidates,
                       const std::vector<Eigen::Vector3f>& p_W, const std::function<bool(std::size_t)>& seen_static,
-                      const std::vector<PointLabel>& point_out, std::uint64_t seed, std::vector<PointLabel>& labels_out,
-                      DetectorStats& stats);
+                      const std::vector<PointLabel>& point_out, const std::vector<std::uint8_t>& event_generation,
+                      std::uint64_t seed, std::vector<PointLabel>& labels_out,
+                      std::vector<std::uint8_t>& label_generation, DetectorStats& stats);
   bool FitGround(const std::vector<Eigen::Vector3f>& p_W, std::uint64_t seed, Eigen::Vector4f& plane);
   bool GroundLike(int voxel, const std::vector<Eigen::Vector3f>& p_W, bool has_plane,
                   const Eigen::Vector4f& plane) const;

@@ -59,7 +59,8 @@ constexpr const char* kOptimizedOnly = "long behaviour sequence: skipped in an u
 // ---------------------------------------------------------------------------------------------
 // Synthetic world
 
-// An analytic primitive; its reference point moves as p0 + v t + amp sin(omega t).
+// An analytic primitive; its reference point moves as p0 + v t + amp sin(omega t) until
+// stop_s, and stays where it is after.
 struct Primitive {
   enum class Kind { kBox, kSphere, kCylinder };
   Kind kind = Kind::kBox;
@@ -71,8 +72,12 @@ struct Primitive {
   Eigen::Vector3d v_W = Eigen::Vector3d::Zero();
   Eigen::Vector3d amp_W = Eigen::Vector3d::Zero();
   double omega_rad_s = 0.0;
+  double stop_s = std::numeric_limits<double>::infinity();
 
-  Eigen::Vector3d At(double t_s) const { return p0_W + v_W * t_s + amp_W * std::sin(omega_rad_s * t_s); }
+  Eigen::Vector3d At(double t_s) const {
+    const double t = std::min(t_s, stop_s);
+    return p0_W + v_W * t + amp_W * std::sin(omega_rad_s * t);
+  }
 };
 
 Primitive Box(int id, const Eigen::Vector3d& center, const Eigen::Vector3d& half) {
@@ -381,7 +386,7 @@ struct Counts {
   long points = 0;
   long point_dyn = 0;
   long frame_dyn = 0;
-  long test[4] = {0, 0, 0, 0};
+  long test[5] = {0, 0, 0, 0, 0};
 
   double PointRate() const { return points > 0 ? static_cast<double>(point_dyn) / static_cast<double>(points) : 0.0; }
   double FrameRate() const { return points > 0 ? static_cast<double>(frame_dyn) / static_cast<double>(points) : 0.0; }
@@ -392,13 +397,13 @@ void Add(Counts& c, const FrameLabels& labels, std::size_t i) {
   ++c.points;
   c.point_dyn += labels.point_out[i] == PointLabel::kDynamic ? 1 : 0;
   c.frame_dyn += labels.frame_out[i] == PointLabel::kDynamic ? 1 : 0;
-  ++c.test[std::min<int>(labels.test[i], 3)];
+  ++c.test[std::min<int>(labels.test[i], 4)];
 }
 
 std::string Describe(const Counts& c) {
   return std::to_string(c.points) + " points, point-out " + std::to_string(c.point_dyn) + ", frame-out " +
-         std::to_string(c.frame_dyn) + ", tests 1/2/3 " + std::to_string(c.test[1]) + "/" + std::to_string(c.test[2]) +
-         "/" + std::to_string(c.test[3]);
+         std::to_string(c.frame_dyn) + ", tests 1/2/3/4 " + std::to_string(c.test[1]) + "/" +
+         std::to_string(c.test[2]) + "/" + std::to_string(c.test[3]) + "/" + std::to_string(c.test[4]);
 }
 
 // The summary of a behaviour test, printed (the measured rates are the point of these tests)
@@ -466,6 +471,10 @@ TEST(DetectorOptionsTest, InvalidOptionsNameTheFieldAndThrowFromTheConstructor) 
       {"max_pixel_points", [](DetectorOptions& o) { o.max_pixel_points = 256; }},
       {"trust_ratio", [](DetectorOptions& o) { o.trust_ratio = 1.5; }},
       {"voxel_m", [](DetectorOptions& o) { o.voxel_m = kInf; }},
+      {"carry_frames", [](DetectorOptions& o) { o.carry_frames = 251; }},
+      {"carry_frames", [](DetectorOptions& o) { o.carry_frames = -1; }},
+      {"carry_depth_m", [](DetectorOptions& o) { o.carry_depth_m = kNan; }},
+      {"carry_speed_mps", [](DetectorOptions& o) { o.carry_speed_mps = -1.0; }},
       // Fine enough for the range checks, but the image would be too large.
       {"hor_res_rad",
        [](DetectorOptions& o) {
@@ -640,8 +649,8 @@ TEST(DetectorFrameOut, APillarBeforeTheBallStaysStatic) {
 // box stood in front of its first pixels, so no test can fire there and its first points are
 // stored static; as it moves on, those points were the static neighbours that made its next
 // points consistent with the static map. Returns the counts of the ball from t = 1.3 s (its
-// first points came out at 0.67 s) and of everything else.
-Counts BallRevealedBehindABox(double static_persist_s, Counts& rest) {
+// first points came out at 0.67 s) and of everything else. carry_frames < 0: the preset's.
+Counts BallRevealedBehindABox(double static_persist_s, Counts& rest, int carry_frames = -1) {
   // The camera flies +x at 3 m/s from (0, 0, 1); a box 2-4 m ahead hides y < -0.4 at its far
   // end; the ball (radius 0.4 m) 7 m ahead moves +y at 1 m/s from y = -2; a wall 12 m ahead.
   Scene scene;
@@ -650,6 +659,7 @@ Counts BallRevealedBehindABox(double static_persist_s, Counts& rest) {
   scene.objects.push_back(Sphere(2, {7.0, -2.0, 1.0}, 0.4, {0.0, 1.0, 0.0}));
   DetectorOptions o = DetectorOptions::Preset("depth_camera");
   o.static_persist_s = static_persist_s;
+  if (carry_frames >= 0) o.carry_frames = carry_frames;
   MovingPointDetector det(o);
   Counts ball;
   const PoseAt pose_at = [](double t) { return Pose::FromXyzRpy({3.0 * t, 0.0, 1.0}, 0.0, 0.0, 0.0); };
@@ -665,16 +675,119 @@ TEST(DetectorPersistence, ABallRevealedBehindABoxIsNotItsOwnBackground) {
   if (kSlowBuild) GTEST_SKIP() << kOptimizedOnly;
   const double persist_s = DetectorOptions::Preset("depth_camera").static_persist_s;
   ASSERT_GT(persist_s, 0.0);
-  Counts rest, rest_off;
+  Counts rest, rest_alone, rest_off;
   const Counts ball = BallRevealedBehindABox(persist_s, rest);
-  const Counts ball_off = BallRevealedBehindABox(0.0, rest_off);
-  SCOPED_TRACE(Report("persistence on: ball " + Describe(ball) + "; rest " + Describe(rest) + " | off: ball " +
+  // Persistence alone, and neither: test 4 (on in the preset) also continues the ball once
+  // found, so the comparison leaves it out.
+  const Counts ball_alone = BallRevealedBehindABox(persist_s, rest_alone, 0);
+  const Counts ball_off = BallRevealedBehindABox(0.0, rest_off, 0);
+  SCOPED_TRACE(Report("preset: ball " + Describe(ball) + "; rest " + Describe(rest) +
+                      " | persistence without test 4: " + Describe(ball_alone) + " | neither: ball " +
                       Describe(ball_off) + "; rest " + Describe(rest_off)));
   ASSERT_GT(ball.points, 20000);
   EXPECT_GT(ball.FrameRate(), 0.9);
+  EXPECT_GT(ball_alone.FrameRate(), 0.9);
   // Without persistence the ball's own first points hide much of it.
-  EXPECT_LT(ball_off.FrameRate(), ball.FrameRate() - 0.1);
+  EXPECT_LT(ball_off.FrameRate(), ball_alone.FrameRate() - 0.1);
   EXPECT_LT(rest.FrameRate(), 2e-3);
+  EXPECT_LT(rest_alone.FrameRate(), 2e-3);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Test 4, continuation. A ball (radius 0.4 m) swings along the optical axis of a static camera,
+// x = 3 - 2 sin(2 t) m (0.3 m to the side, a wall 7 m ahead): it comes within 0.6 m of the
+// camera at t = 0.79 s, just after the warm-up, and recedes. Near the camera it covers the same
+// pixels in every older image, which then hold only its own points: no background for test 1,
+// and test 2 finds it only in some frames. Counts the ball over t in [from_s, to_s] and
+// everything else over the whole run.
+Counts BallRecedingFromTheCamera(int carry_frames, double from_s, double to_s, Counts& rest) {
+  Scene scene;
+  scene.objects.push_back(Box(1, {7.25, 0.0, 1.5}, {0.25, 8.0, 1.5}));
+  Primitive ball = Sphere(2, {3.0, 0.3, 1.0}, 0.4);
+  ball.amp_W = {-2.0, 0.0, 0.0};
+  ball.omega_rad_s = 2.0;
+  scene.objects.push_back(ball);
+  DetectorOptions o = DetectorOptions::Preset("depth_camera");
+  o.carry_frames = carry_frames;
+  MovingPointDetector det(o);
+  Counts c;
+  RunSequence(det, scene, Camera(), 30.0, 60, StaticPose({0.0, 0.0, 1.0}), 31,
+              [&](int, double t, const Frame& f, const FrameLabels& labels) {
+                for (std::size_t i = 0; i < f.points.size(); ++i) {
+                  if (f.truth[i] != 2) {
+                    Add(rest, labels, i);
+                  } else if (t >= from_s && t <= to_s) {
+                    Add(c, labels, i);
+                  }
+                }
+              });
+  return c;
+}
+
+TEST(DetectorTest4, ABallRecedingFromTheCameraIsFoundInEveryFrame) {
+  if (kSlowBuild) GTEST_SKIP() << kOptimizedOnly;
+  const int carry = DetectorOptions::Preset("depth_camera").carry_frames;
+  ASSERT_GT(carry, 0);
+  Counts rest, rest_off;
+  // t in [1.0, 1.5] s: the ball recedes from 1.2 m to 2.7 m at 1.1-1.9 m/s.
+  const Counts ball = BallRecedingFromTheCamera(carry, 1.0, 1.5, rest);
+  const Counts ball_off = BallRecedingFromTheCamera(0, 1.0, 1.5, rest_off);
+  SCOPED_TRACE(Report("test 4 on: ball " + Describe(ball) + "; rest " + Describe(rest) + " | off: ball " +
+                      Describe(ball_off) + "; rest " + Describe(rest_off)));
+  ASSERT_GT(ball.points, 20000);
+  EXPECT_GT(ball.FrameRate(), 0.95);
+  EXPECT_GT(ball.test[4], ball.points / 4) << "test 4 carries much of it";
+  // Without it the ball is lost in about two frames of three.
+  EXPECT_LT(ball_off.FrameRate(), 0.6);
+  EXPECT_EQ(ball_off.test[4], 0);
+  EXPECT_LT(rest.FrameRate(), 2e-3);
+}
+
+// The bound of test 4: a ball crossing against the sky (no ground, nothing behind: free space)
+// stops at t = 1.2 s. The older images remember the free space behind it for their 0.6 s; once
+// they hold only the stopped ball, no test fires and test 4 may carry it carry_frames frames
+// more, then it is static. Test 1 runs without its 3x3 fallback here: with it, and with a
+// surface behind, the ball's edge pixels, which hold only its own dynamic points or mix them
+// with the background, keep test 1 firing on a stopped object that was found moving
+// (docs/detect.md). Returns the ball's counts from t = from_s.
+Counts BallThatStops(int carry_frames, double from_s) {
+  Scene scene;
+  scene.ground = false;
+  Primitive ball = Sphere(2, {4.0, -4.2 - 3.0 * 0.8, 1.0}, 0.4, {0.0, 3.0, 0.0});
+  ball.stop_s = 1.2;
+  scene.objects.push_back(ball);
+  DetectorOptions o = DetectorOptions::Preset("depth_camera");
+  o.carry_frames = carry_frames;
+  o.neighbour_fallback = false;
+  MovingPointDetector det(o);
+  Counts c;
+  RunSequence(det, scene, Camera(80), 30.0, 105, StaticPose({0.0, 0.0, 1.0}), 37,
+              [&](int, double t, const Frame& f, const FrameLabels& labels) {
+                if (t < from_s) return;
+                for (std::size_t i = 0; i < f.points.size(); ++i) {
+                  if (f.truth[i] == 2) Add(c, labels, i);
+                }
+              });
+  return c;
+}
+
+TEST(DetectorTest4, AStoppedBallIsCarriedAtMostCarryFramesMore) {
+  if (kSlowBuild) GTEST_SKIP() << kOptimizedOnly;
+  // 1.1 s after the stop the images hold only the stopped ball; 0.5 s later test 4 (10 frames
+  // in the preset) is out of generations too.
+  const int carry = DetectorOptions::Preset("depth_camera").carry_frames;
+  ASSERT_GT(carry, 0);
+  ASSERT_LE(carry, 15);
+  const Counts moving = BallThatStops(carry, 0.9);
+  const Counts settled = BallThatStops(carry, 2.8);
+  const Counts settled_long = BallThatStops(250, 2.8);
+  SCOPED_TRACE(Report("from 0.9 s: " + Describe(moving) + " | from 2.8 s: " + Describe(settled) +
+                      " | with 250 frames of carry: " + Describe(settled_long)));
+  ASSERT_GT(settled.points, 1000);
+  EXPECT_GT(moving.frame_dyn, moving.points / 4);
+  EXPECT_LT(settled.FrameRate(), 0.01);
+  // With a bound beyond the run the stopped ball stays dynamic: the bound is what ends it.
+  EXPECT_GT(settled_long.FrameRate(), 0.5);
 }
 
 // ---------------------------------------------------------------------------------------------

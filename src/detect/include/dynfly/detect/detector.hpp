@@ -38,6 +38,11 @@
 //     after occluded_times2 links.
 //  3. Moving towards: the mirror image of 2 (p in front of the min range of its pixel and of
 //     an occluded q), acc3.
+//  4. Continuation (ours, carry_frames > 0): none of 1-3 fired, a pixel of the 3x3 around p in
+//     the newest image holds a dynamic point within carry_depth_m + carry_speed_mps * dt in
+//     range and none a static point within carry_depth_m, nor an older image a persistent
+//     static point there (any static point when static_persist_s = 0); at most carry_frames
+//     generations from a point (or a frame-out object) that tests 1-3 fired on.
 // Test 1 compares with static points only; tests 2 and 3 chain through any points.
 //
 // Frame-out (what the paper uses): the frame's event points (point-out dynamic) are put into
@@ -147,6 +152,18 @@ struct DetectorOptions {
   double depth_cons_max3_m = 0.5;      // reference depth_cons_depth_max_thr3
   double depth_cons_rad3 = 0.01;       // reference depth_cons_hor_thr3
   int occluded_times3 = 3;             // reference occluded_times_thr3
+  // Test 4, continuation (ours; 0: off). A point none of tests 1-3 fired on continues a moving
+  // surface when a pixel of the 3x3 around it in the newest depth image holds a dynamic point
+  // within carry_depth_m + carry_speed_mps * dt of its range (dt: the time between the two),
+  // none of them a static point within carry_depth_m, and those pixels of no older image a
+  // persistent one (a box the object's frame-out box took). The chain is bounded: a point's
+  // generation is 0 when tests 1-3 fired on it (or on its frame-out object) and the source's
+  // plus one when carried; a point carries only up to carry_frames generations, so an object
+  // seen whole with no background left to occlude (a sphere a metre from the camera) stays
+  // found for that many frames, and a false detection dies out after as many.
+  int carry_frames = 10;         // ours, measured (docs/detect.md)
+  double carry_depth_m = 0.3;    // ours, measured
+  double carry_speed_mps = 3.0;  // ours: the scenes' objects move at 2-6 m/s
   int max_window_px = 6;               // cap of every windowed search's half width in pixels; our choice (bounds the cost)
   // Frame-out.
   bool frame_out = true;               // cluster and grow (the paper's mode); false: point-out labels only
@@ -230,6 +247,10 @@ struct DetectorOptions {
     v("depth_cons_max3_m", s.depth_cons_max3_m, "m", "test 3: edge test range difference");
     v("depth_cons_rad3", s.depth_cons_rad3, "rad", "test 3: edge test half window");
     v("occluded_times3", s.occluded_times3, "-", "test 3: chain links needed");
+    v("carry_frames", s.carry_frames, "-",
+      "test 4: frames a moving surface is continued without tests 1-3 firing on its object (0: off)");
+    v("carry_depth_m", s.carry_depth_m, "m", "test 4: range tolerance to the newest image's dynamic points");
+    v("carry_speed_mps", s.carry_speed_mps, "m/s", "test 4: growth of that tolerance with the time between the points");
     v("max_window_px", s.max_window_px, "px", "cap of every windowed search's half width");
     v("frame_out", s.frame_out, "-", "cluster and grow the event points into objects (the paper's mode)");
     v("voxel_m", s.voxel_m, "m", "frame-out voxel size");
@@ -251,7 +272,7 @@ struct DetectorOptions {
 struct FrameLabels {
   std::vector<PointLabel> point_out;  // after the three tests
   std::vector<PointLabel> frame_out;  // after clustering (equal to point_out when frame_out is off)
-  std::vector<std::uint8_t> test;     // which test fired per point: 0 none, 1, 2 or 3
+  std::vector<std::uint8_t> test;     // which test fired per point: 0 none, 1, 2, 3 or 4
   // The labels the options select (frame_out or point_out).
   const std::vector<PointLabel>& final_labels(bool frame_out_mode) const {
     return frame_out_mode ? frame_out : point_out;
@@ -265,7 +286,7 @@ struct DetectorStats {
   std::uint64_t skipped_points = 0;   // non-finite coordinates: labelled static, never stored
   std::uint64_t out_of_range = 0;     // outside [min_range_m, max_range_m]
   std::uint64_t dropped_points = 0;   // not stored: full pixel or full image
-  std::uint64_t fired1 = 0, fired2 = 0, fired3 = 0;
+  std::uint64_t fired1 = 0, fired2 = 0, fired3 = 0, fired4 = 0;
   std::uint64_t clusters_kept = 0;
   std::uint64_t clusters_dropped = 0;
 };
