@@ -419,6 +419,7 @@ Status DetectorOptions::Validate() const {
       Positive("depth_cons_max3_m", depth_cons_max3_m),
       NonNegative("depth_cons_rad3", depth_cons_rad3),
       InRange("occluded_times3", occluded_times3, 1, 255),
+      InRange("free_votes1", free_votes1, 0, max_depth_images),
       InRange("carry_frames", carry_frames, 0, 250),
       NonNegative("carry_depth_m", carry_depth_m),
       NonNegative("carry_speed_mps", carry_speed_mps),
@@ -552,7 +553,7 @@ bool FreeAround(const ImageGeometry& geo, const DepthImage& img, std::size_t i, 
 // Test 1 against one image: p occludes its static background.
 // `free`: the image is closed and free space counts as background at geo.free_range.
 bool OccludesStatic(const ImageGeometry& geo, const DepthImage& img, const Pixel& px, const DetectorOptions& o,
-                    bool free) {
+                    bool free, bool* free_only = nullptr) {
   bool surface = false;  // some background is a static surface (not free space only)
   const auto background = [&](std::size_t i, float& lo, float& hi) {
     if (img.cells[i].static_min != kInf) {
@@ -577,6 +578,7 @@ bool OccludesStatic(const ImageGeometry& geo, const DepthImage& img, const Pixel
     if (smin == kInf) return false;
   }
   const float d = px.range_m;
+  if (free_only != nullptr) *free_only = !surface;
   const float margin = (!surface && o.free_margin_m >= 0.0) ? static_cast<float>(o.free_margin_m)
                                                             : static_cast<float>(o.enter_max_m + o.k_depth_per_m * d);
   if (d + margin < smin) return true;
@@ -867,6 +869,7 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
   const float min_r = static_cast<float>(options_.min_range_m);
   const float max_r = static_cast<float>(options_.max_range_m);
   const int thr1 = options_.occluded_map_thr1;
+  const int free_thr1 = options_.free_votes1 > 0 ? options_.free_votes1 : thr1;
   const bool free_space = m.geo.free_range > 0.0F;
   const bool persistence = options_.static_persist_s > 0.0;
   // 2a. In input order: validity and world coordinates; the valid points, compacted (index j,
@@ -953,7 +956,8 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
       // Test 1, newest image first; stop once the votes are reached or out of reach.
       const Pixel newest_px = pixel_in(0, j);
       int votes = 0;
-      for (int k = 0; k < n_views && votes + (n_views - k) >= thr1; ++k) {
+      int free_votes = 0;  // votes against free space only
+      for (int k = 0; k < n_views && (votes + (n_views - k) >= thr1 || free_votes + (n_views - k) >= free_thr1); ++k) {
         const View& v = views[k];
         const Pixel px = k == 0 ? newest_px : pixel_in(k, j);
         if (!px.ok) continue;
@@ -968,9 +972,11 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
                                       static_cast<float>(options_.map_cons_rad1),
                                       static_cast<float>(options_.map_cons_dis1_m), persistent_only);
         };
-        const bool vote = OccludesStatic(m.geo, *v.img, px, options_, free_space && k > 0) && !consistent(persistence);
+        bool free_only = false;
+        const bool vote =
+            OccludesStatic(m.geo, *v.img, px, options_, free_space && k > 0, &free_only) && !consistent(persistence);
         suspect = suspect || (vote && (!persistence || !consistent(false)));
-        if (vote && ++votes >= thr1) {
+        if (vote && (++votes >= thr1 || (free_only && ++free_votes >= free_thr1))) {
           fired = 1;
           break;
         }

@@ -854,6 +854,49 @@ TEST(DetectorFreeSpace, AStillBallEnteringTheRangeStaysStatic) {
   EXPECT_EQ(c.frame_dyn, 0);
 }
 
+// The first frame in which a ball against the sky has a frame-out dynamic point, and its
+// counts over the run. The camera flies +x at 3 m/s; the ball (radius 0.4 m) keeps 9.2 m
+// ahead of it, crossing at 3 m/s from y = -7 m: it comes into the 10 m range at t = 0.8 s, and
+// its range falls to 8.8 m as it nears the axis. An older image, seen from up to 1.7 m farther
+// back, has it in front of its free space by the 0.3 m margin only when it is near enough: at
+// first the newest closed image alone does.
+int FirstFrameFound(const DetectorOptions& o, Counts& ball) {
+  Scene scene;
+  scene.ground = false;
+  scene.objects.push_back(Sphere(2, {9.2, -7.0, 1.0}, 0.4, {3.0, 3.0, 0.0}));
+  MovingPointDetector det(o);
+  int first = -1;
+  const PoseAt pose_at = [](double t) { return Pose::FromXyzRpy({3.0 * t, 0.0, 1.0}, 0.0, 0.0, 0.0); };
+  RunSequence(det, scene, Camera(80), 30.0, 75, pose_at, 41,
+              [&](int k, double, const Frame& f, const FrameLabels& labels) {
+                for (std::size_t i = 0; i < f.points.size(); ++i) {
+                  if (f.truth[i] != 2) continue;
+                  Add(ball, labels, i);
+                  if (first < 0 && labels.frame_out[i] == PointLabel::kDynamic) first = k;
+                }
+              });
+  return first;
+}
+
+TEST(DetectorFreeSpace, AgainstFreeSpaceOneVoteFindsABallNearTheRange) {
+  if (kSlowBuild) GTEST_SKIP() << kOptimizedOnly;
+  const DetectorOptions two = DetectorOptions::Preset("depth_camera");
+  ASSERT_EQ(two.free_votes1, 0) << "the preset asks occluded_map_thr1's votes against free space too";
+  ASSERT_EQ(two.occluded_map_thr1, 2);
+  DetectorOptions one = two;
+  one.free_votes1 = 1;
+  Counts ball, ball_two;
+  const int first = FirstFrameFound(one, ball);
+  const int first_two = FirstFrameFound(two, ball_two);
+  SCOPED_TRACE(Report("one vote: first found in frame " + std::to_string(first) + ", " + Describe(ball) +
+                      " | two votes: frame " + std::to_string(first_two) + ", " + Describe(ball_two)));
+  ASSERT_GT(ball.points, 300);
+  ASSERT_GE(first, 24) << "found before it was in range";
+  // Two votes find it later if at all: every older image but the newest saw it from too far.
+  EXPECT_TRUE(first_two < 0 || first_two > first);
+  EXPECT_GT(ball.frame_dyn, 5 * std::max(1L, ball_two.frame_dyn));
+}
+
 // A gap of a scan pattern (the Mid-360's rosette leaves pixels of an image unsampled among its
 // returns) is not a view of free space. A static sensor sees a surface 9.2 m away on a block of
 // 7 x 7 depth-image pixels whose centre pixel the pattern never samples, for 2.5 s; then one

@@ -23,7 +23,8 @@
 //     d - enter_min_m and farther than d + margin; an empty pixel uses its 3x3 neighbourhood.
 //     The image votes if p occludes it and is not consistent with its static map (a static
 //     point within the angular window max(cons_dis / d, cons_rad) and within cons_depth in
-//     range). Dynamic with at least occluded_map_thr1 votes. With static_persist_s > 0, a
+//     range). Dynamic with at least occluded_map_thr1 votes, or free_votes1 votes of images
+//     whose background there is free space only. With static_persist_s > 0, a
 //     static point beyond the 3x3 pixels around p supports only if its surface had been seen
 //     that long at its place when captured (first-seen times are inherited from the newest
 //     image's static points at the same pixel and range), so an object stored static when first
@@ -109,6 +110,12 @@ struct DetectorOptions {
   // empty pixel among returns is a gap of a scan pattern that did not sample it, not a view of
   // empty space (8: every empty pixel; ours, Mid-360 0, docs/detect.md).
   int free_max_filled_neighbours = 8;
+  // Test 1: the votes that suffice when the background of each voting image is free space only
+  // (0: occluded_map_thr1 as for surfaces; ours). With 1 an object against the sky near the
+  // range limit is found sooner (a static surface entering the range is not: in the older
+  // viewpoint it lies beyond the free range); measured and left off in every preset: the depth
+  // camera's scores rise but its closed-loop flights in paper_scene2 fail more (docs/detect.md).
+  int free_votes1 = 0;
   // Test 1: occlusion of static background.
   double enter_max_m = 0.5;            // p must lie this far in front of the static points; reference enter_max_thr1
   double enter_min_m = 2.0;            // or static points this much nearer (p seen through a gap); reference enter_min_thr1
@@ -213,6 +220,8 @@ struct DetectorOptions {
       "test 1 margin in front of free-space background; negative: the same as a surface's");
     v("free_max_filled_neighbours", s.free_max_filled_neighbours, "-",
       "an empty pixel is free space only if at most this many of its 8 neighbours hold points");
+    v("free_votes1", s.free_votes1, "-",
+      "test 1: votes that suffice where the background is free space only (0: occluded_map_thr1)");
     v("enter_max_m", s.enter_max_m, "m", "test 1: distance in front of the static background to occlude it");
     v("enter_min_m", s.enter_min_m, "m", "test 1: or static points this much nearer and others farther");
     v("k_depth_per_m", s.k_depth_per_m, "m/m", "test 1: growth of the occlusion margin with range");
