@@ -420,7 +420,7 @@ Status DetectorOptions::Validate() const {
       NonNegative("depth_cons_rad3", depth_cons_rad3),
       InRange("occluded_times3", occluded_times3, 1, 255),
       InRange("free_votes1", free_votes1, 0, max_depth_images),
-      InRange("carry_frames", carry_frames, 0, 250),
+      InRange("carry_generations", carry_generations, 0, 250),
       NonNegative("carry_depth_m", carry_depth_m),
       NonNegative("carry_speed_mps", carry_speed_mps),
       InRange("max_window_px", max_window_px, 1, 64),
@@ -1000,19 +1000,19 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
       }
     }
     std::uint8_t generation = fired != 0 ? 0 : kNoGeneration;
-    if (fired == 0 && options_.carry_frames > 0 && n_views > 0) {
+    if (fired == 0 && options_.carry_generations > 0 && n_views > 0) {
       const Pixel newest_px = pixel_in(0, j);
       if (newest_px.ok) {
         std::uint8_t g = CarryGeneration(m.geo, *views[0].img, newest_px, t_p, options_);
         // Nor on a surface an older image holds static (a box the object's frame-out box took).
-        for (int k = 1; k < n_views && g < options_.carry_frames; ++k) {
+        for (int k = 1; k < n_views && g < options_.carry_generations; ++k) {
           const Pixel px = pixel_in(k, j);
           if (px.ok &&
               StaticAround(m.geo, *views[k].img, px, static_cast<float>(options_.carry_depth_m), persistence)) {
             g = kNoGeneration;
           }
         }
-        if (g < options_.carry_frames) {
+        if (g < options_.carry_generations) {
           fired = 4;
           generation = static_cast<std::uint8_t>(g + 1);
         }

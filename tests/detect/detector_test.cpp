@@ -471,8 +471,8 @@ TEST(DetectorOptionsTest, InvalidOptionsNameTheFieldAndThrowFromTheConstructor) 
       {"max_pixel_points", [](DetectorOptions& o) { o.max_pixel_points = 256; }},
       {"trust_ratio", [](DetectorOptions& o) { o.trust_ratio = 1.5; }},
       {"voxel_m", [](DetectorOptions& o) { o.voxel_m = kInf; }},
-      {"carry_frames", [](DetectorOptions& o) { o.carry_frames = 251; }},
-      {"carry_frames", [](DetectorOptions& o) { o.carry_frames = -1; }},
+      {"carry_generations", [](DetectorOptions& o) { o.carry_generations = 251; }},
+      {"carry_generations", [](DetectorOptions& o) { o.carry_generations = -1; }},
       {"carry_depth_m", [](DetectorOptions& o) { o.carry_depth_m = kNan; }},
       {"carry_speed_mps", [](DetectorOptions& o) { o.carry_speed_mps = -1.0; }},
       // Fine enough for the range checks, but the image would be too large.
@@ -649,8 +649,8 @@ TEST(DetectorFrameOut, APillarBeforeTheBallStaysStatic) {
 // box stood in front of its first pixels, so no test can fire there and its first points are
 // stored static; as it moves on, those points were the static neighbours that made its next
 // points consistent with the static map. Returns the counts of the ball from t = 1.3 s (its
-// first points came out at 0.67 s) and of everything else. carry_frames < 0: the preset's.
-Counts BallRevealedBehindABox(double static_persist_s, Counts& rest, int carry_frames = -1) {
+// first points came out at 0.67 s) and of everything else. carry_generations < 0: the preset's.
+Counts BallRevealedBehindABox(double static_persist_s, Counts& rest, int carry_generations = -1) {
   // The camera flies +x at 3 m/s from (0, 0, 1); a box 2-4 m ahead hides y < -0.4 at its far
   // end; the ball (radius 0.4 m) 7 m ahead moves +y at 1 m/s from y = -2; a wall 12 m ahead.
   Scene scene;
@@ -659,7 +659,7 @@ Counts BallRevealedBehindABox(double static_persist_s, Counts& rest, int carry_f
   scene.objects.push_back(Sphere(2, {7.0, -2.0, 1.0}, 0.4, {0.0, 1.0, 0.0}));
   DetectorOptions o = DetectorOptions::Preset("depth_camera");
   o.static_persist_s = static_persist_s;
-  if (carry_frames >= 0) o.carry_frames = carry_frames;
+  if (carry_generations >= 0) o.carry_generations = carry_generations;
   MovingPointDetector det(o);
   Counts ball;
   const PoseAt pose_at = [](double t) { return Pose::FromXyzRpy({3.0 * t, 0.0, 1.0}, 0.0, 0.0, 0.0); };
@@ -700,7 +700,7 @@ TEST(DetectorPersistence, ABallRevealedBehindABoxIsNotItsOwnBackground) {
 // pixels in every older image, which then hold only its own points: no background for test 1,
 // and test 2 finds it only in some frames. Counts the ball over t in [from_s, to_s] and
 // everything else over the whole run.
-Counts BallRecedingFromTheCamera(int carry_frames, double from_s, double to_s, Counts& rest) {
+Counts BallRecedingFromTheCamera(int carry_generations, double from_s, double to_s, Counts& rest) {
   Scene scene;
   scene.objects.push_back(Box(1, {7.25, 0.0, 1.5}, {0.25, 8.0, 1.5}));
   Primitive ball = Sphere(2, {3.0, 0.3, 1.0}, 0.4);
@@ -708,7 +708,7 @@ Counts BallRecedingFromTheCamera(int carry_frames, double from_s, double to_s, C
   ball.omega_rad_s = 2.0;
   scene.objects.push_back(ball);
   DetectorOptions o = DetectorOptions::Preset("depth_camera");
-  o.carry_frames = carry_frames;
+  o.carry_generations = carry_generations;
   MovingPointDetector det(o);
   Counts c;
   RunSequence(det, scene, Camera(), 30.0, 60, StaticPose({0.0, 0.0, 1.0}), 31,
@@ -726,7 +726,7 @@ Counts BallRecedingFromTheCamera(int carry_frames, double from_s, double to_s, C
 
 TEST(DetectorTest4, ABallRecedingFromTheCameraIsFoundInEveryFrame) {
   if (kSlowBuild) GTEST_SKIP() << kOptimizedOnly;
-  const int carry = DetectorOptions::Preset("depth_camera").carry_frames;
+  const int carry = DetectorOptions::Preset("depth_camera").carry_generations;
   ASSERT_GT(carry, 0);
   Counts rest, rest_off;
   // t in [1.0, 1.5] s: the ball recedes from 1.2 m to 2.7 m at 1.1-1.9 m/s.
@@ -745,19 +745,19 @@ TEST(DetectorTest4, ABallRecedingFromTheCameraIsFoundInEveryFrame) {
 
 // The bound of test 4: a ball crossing against the sky (no ground, nothing behind: free space)
 // stops at t = 1.2 s. The older images remember the free space behind it for their 0.6 s; once
-// they hold only the stopped ball, no test fires and test 4 may carry it carry_frames frames
-// more, then it is static. Test 1 runs without its 3x3 fallback here: with it, and with a
-// surface behind, the ball's edge pixels, which hold only its own dynamic points or mix them
-// with the background, keep test 1 firing on a stopped object that was found moving
-// (docs/detect.md). Returns the ball's counts from t = from_s.
-Counts BallThatStops(int carry_frames, double from_s) {
+// they hold only the stopped ball, no test fires and test 4 may carry it carry_generations
+// generations more (a generation: about the buffer delay, 0.1 s), then it is static. Test 1 runs without its 3x3
+// fallback here: with it, and with a surface behind, the ball's edge pixels, which hold only its own dynamic points or
+// mix them with the background, keep test 1 firing on a stopped object that was found moving (docs/detect.md). Returns
+// the ball's counts from t = from_s.
+Counts BallThatStops(int carry_generations, double from_s) {
   Scene scene;
   scene.ground = false;
   Primitive ball = Sphere(2, {4.0, -4.2 - 3.0 * 0.8, 1.0}, 0.4, {0.0, 3.0, 0.0});
   ball.stop_s = 1.2;
   scene.objects.push_back(ball);
   DetectorOptions o = DetectorOptions::Preset("depth_camera");
-  o.carry_frames = carry_frames;
+  o.carry_generations = carry_generations;
   o.neighbour_fallback = false;
   MovingPointDetector det(o);
   Counts c;
@@ -771,11 +771,11 @@ Counts BallThatStops(int carry_frames, double from_s) {
   return c;
 }
 
-TEST(DetectorTest4, AStoppedBallIsCarriedAtMostCarryFramesMore) {
+TEST(DetectorTest4, AStoppedBallIsCarriedOnlyItsGenerationsMore) {
   if (kSlowBuild) GTEST_SKIP() << kOptimizedOnly;
-  // 1.1 s after the stop the images hold only the stopped ball; 0.5 s later test 4 (10 frames
-  // in the preset) is out of generations too.
-  const int carry = DetectorOptions::Preset("depth_camera").carry_frames;
+  // Measured: the ball is dynamic in every frame to t = 2.67 s and static in every frame from
+  // 2.70 s, 1.5 s after the stop (0.6 s of images, then 10 generations of test 4).
+  const int carry = DetectorOptions::Preset("depth_camera").carry_generations;
   ASSERT_GT(carry, 0);
   ASSERT_LE(carry, 15);
   const Counts moving = BallThatStops(carry, 0.9);

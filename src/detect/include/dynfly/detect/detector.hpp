@@ -39,11 +39,12 @@
 //     after occluded_times2 links.
 //  3. Moving towards: the mirror image of 2 (p in front of the min range of its pixel and of
 //     an occluded q), acc3.
-//  4. Continuation (ours, carry_frames > 0): none of 1-3 fired, a pixel of the 3x3 around p in
+//  4. Continuation (ours, carry_generations > 0): none of 1-3 fired, a pixel of the 3x3 around p in
 //     the newest image holds a dynamic point within carry_depth_m + carry_speed_mps * dt in
 //     range and none a static point within carry_depth_m, nor an older image a persistent
-//     static point there (any static point when static_persist_s = 0); at most carry_frames
-//     generations from a point (or a frame-out object) that tests 1-3 fired on.
+//     static point there (any static point when static_persist_s = 0); at most carry_generations
+//     generations from a point (or a frame-out object) that tests 1-3 fired on. A frame enters
+//     the images buffer_delay_s after its stamp, so a generation lasts at least that long.
 // Test 1 compares with static points only; tests 2 and 3 chain through any points.
 //
 // Frame-out (what the paper uses): the frame's event points (point-out dynamic) are put into
@@ -165,10 +166,12 @@ struct DetectorOptions {
   // none of them a static point within carry_depth_m, and those pixels of no older image a
   // persistent one (a box the object's frame-out box took). The chain is bounded: a point's
   // generation is 0 when tests 1-3 fired on it (or on its frame-out object) and the source's
-  // plus one when carried; a point carries only up to carry_frames generations, so an object
+  // plus one when carried; a point carries only up to carry_generations generations, so an object
   // seen whole with no background left to occlude (a sphere a metre from the camera) stays
-  // found for that many frames, and a false detection dies out after as many.
-  int carry_frames = 10;         // ours, measured (docs/detect.md)
+  // found that long, and a false detection dies out after as long. A generation lasts from
+  // buffer_delay_s to buffer_delay_s + depth_image_dur_s (the source is in the newest image):
+  // 10 are 1-2 s for the depth camera and the Mid-360 alike.
+  int carry_generations = 10;    // ours, measured (docs/detect.md)
   double carry_depth_m = 0.3;    // ours, measured
   double carry_speed_mps = 3.0;  // ours: the scenes' objects move at 2-6 m/s
   int max_window_px = 6;               // cap of every windowed search's half width in pixels; our choice (bounds the cost)
@@ -256,8 +259,9 @@ struct DetectorOptions {
     v("depth_cons_max3_m", s.depth_cons_max3_m, "m", "test 3: edge test range difference");
     v("depth_cons_rad3", s.depth_cons_rad3, "rad", "test 3: edge test half window");
     v("occluded_times3", s.occluded_times3, "-", "test 3: chain links needed");
-    v("carry_frames", s.carry_frames, "-",
-      "test 4: frames a moving surface is continued without tests 1-3 firing on its object (0: off)");
+    v("carry_generations", s.carry_generations, "-",
+      "test 4: generations (of at least buffer_delay_s) a moving surface is continued without tests 1-3 firing on "
+      "its object (0: off)");
     v("carry_depth_m", s.carry_depth_m, "m", "test 4: range tolerance to the newest image's dynamic points");
     v("carry_speed_mps", s.carry_speed_mps, "m/s", "test 4: growth of that tolerance with the time between the points");
     v("max_window_px", s.max_window_px, "px", "cap of every windowed search's half width");
