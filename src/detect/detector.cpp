@@ -38,7 +38,6 @@ constexpr std::uint16_t kAlwaysSeenMs = 65535;
 constexpr std::uint8_t kHeld = 0;
 constexpr std::uint8_t kStatic = 1;
 constexpr std::uint8_t kDynamic = 2;
-constexpr std::uint8_t kNoGeneration = 255;
 
 // One point stored in a depth image.
 struct StoredPoint {
@@ -419,7 +418,7 @@ Status DetectorOptions::Validate() const {
       Positive("depth_cons_max3_m", depth_cons_max3_m),
       NonNegative("depth_cons_rad3", depth_cons_rad3),
       InRange("occluded_times3", occluded_times3, 1, 255),
-      InRange("free_votes1", free_votes1, 0, max_depth_images),
+      InRange("free_votes1", free_votes1, 0, occluded_map_thr1),
       InRange("carry_generations", carry_generations, 0, 250),
       NonNegative("carry_depth_m", carry_depth_m),
       NonNegative("carry_speed_mps", carry_speed_mps),
@@ -956,8 +955,11 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
       // Test 1, newest image first; stop once the votes are reached or out of reach.
       const Pixel newest_px = pixel_in(0, j);
       int votes = 0;
-      int free_votes = 0;  // votes against free space only
-      for (int k = 0; k < n_views && (votes + (n_views - k) >= thr1 || free_votes + (n_views - k) >= free_thr1); ++k) {
+      int free_votes = 0;  // votes against free space only (closed images, k > 0)
+      for (int k = 0; k < n_views; ++k) {
+        // Images that can still make thr1 votes; past them only free space can still fire.
+        const bool surface_reach = votes + (n_views - k) >= thr1;
+        if (!surface_reach && (!free_space || k == 0 || free_votes + (n_views - k) < free_thr1)) break;
         const View& v = views[k];
         const Pixel px = k == 0 ? newest_px : pixel_in(k, j);
         if (!px.ok) continue;
@@ -975,6 +977,7 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
         bool free_only = false;
         const bool vote =
             OccludesStatic(m.geo, *v.img, px, options_, free_space && k > 0, &free_only) && !consistent(persistence);
+        if (!surface_reach && !(vote && free_only)) continue;  // only a free-space vote counts here
         suspect = suspect || (vote && (!persistence || !consistent(false)));
         if (vote && (++votes >= thr1 || (free_only && ++free_votes >= free_thr1))) {
           fired = 1;
@@ -1062,6 +1065,8 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
     PendingPoint& pp = rec.points[j];
     pp.state =
         labels.frame_out[i] == PointLabel::kDynamic
+            // kNoGeneration (a kept cluster without events, trust_ratio 0) is stored as 253:
+            // beyond any carry_generations, so never continued.
             ? static_cast<std::uint8_t>(kDynamic + std::min<int>(m.label_generation[i], kNoGeneration - kDynamic))
             : (pp.suspect != 0 ? kHeld : kStatic);
   }

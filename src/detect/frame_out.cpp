@@ -117,7 +117,7 @@ void FrameOut::Run(const std::vector<Eigen::Vector3f>& p_W, const std::vector<st
                    DetectorStats& stats) {
   const std::size_t n = p_W.size();
   labels_out.assign(n, PointLabel::kStatic);
-  label_generation.assign(n, 255);
+  label_generation.assign(n, kNoGeneration);
   const auto event = [&](std::size_t i) { return point_out[i] == PointLabel::kDynamic; };
   std::size_t n_event = 0;
   for (std::size_t i = 0; i < n; ++i) n_event += (valid[i] != 0 && event(i)) ? 1 : 0;
@@ -392,13 +392,13 @@ void FrameOut::ProcessCluster(const Component& comp, const std::vector<int>& can
   int best_part = -1;
   int best_points = 0;
   int best_events = 0;
-  int best_generation = 255;
+  int best_generation = kNoGeneration;
   for (std::size_t s = 0; s < nv; ++s) {
     if (lv_member_[s] == 0 || lv_part_[s] >= 0) continue;
     const int part = static_cast<int>(part_points.size());
     int pts = 0;
     int evs = 0;
-    int generation = 255;  // the least of its events' generations
+    int generation = kNoGeneration;  // the least of its events' generations
     queue_.clear();
     queue_.push_back(static_cast<int>(s));
     lv_part_[s] = part;

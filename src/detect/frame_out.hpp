@@ -10,6 +10,9 @@
 
 namespace dynfly::detect {
 
+// Test 4's generation of a point that is no event or no dynamic label (detector.cpp).
+constexpr std::uint8_t kNoGeneration = 255;
+
 // An open-addressing hash from packed voxel keys to ints, cleared in O(entries used).
 class VoxelHash {
  public:
@@ -42,8 +45,8 @@ class FrameOut {
   // Event points: those point_out labels dynamic, each with its test-4 generation in
   // event_generation. seen_static: points on a surface seen static before (never filled or
   // grown into unless they are events). labels_out: static for every point but those of kept
-  // clusters; label_generation: for those, the least generation of the cluster's events (255
-  // elsewhere).
+  // clusters; label_generation: for those, the least generation of the cluster's events
+  // (kNoGeneration elsewhere).
   void Run(const std::vector<Eigen::Vector3f>& p_W, const std::vector<std::uint8_t>& valid,
            const std::function<bool(std::size_t)>& seen_static, const std::vector<PointLabel>& point_out,
            const std::vector<std::uint8_t>& event_generation, std::uint32_t serial, std::vector<PointLabel>& labels_out,

@@ -471,6 +471,8 @@ TEST(DetectorOptionsTest, InvalidOptionsNameTheFieldAndThrowFromTheConstructor) 
       {"max_pixel_points", [](DetectorOptions& o) { o.max_pixel_points = 256; }},
       {"trust_ratio", [](DetectorOptions& o) { o.trust_ratio = 1.5; }},
       {"voxel_m", [](DetectorOptions& o) { o.voxel_m = kInf; }},
+      {"free_votes1", [](DetectorOptions& o) { o.free_votes1 = o.occluded_map_thr1 + 1; }},
+      {"free_votes1", [](DetectorOptions& o) { o.free_votes1 = -1; }},
       {"carry_generations", [](DetectorOptions& o) { o.carry_generations = 251; }},
       {"carry_generations", [](DetectorOptions& o) { o.carry_generations = -1; }},
       {"carry_depth_m", [](DetectorOptions& o) { o.carry_depth_m = kNan; }},
@@ -744,13 +746,14 @@ TEST(DetectorTest4, ABallRecedingFromTheCameraIsFoundInEveryFrame) {
 }
 
 // The bound of test 4: a ball crossing against the sky (no ground, nothing behind: free space)
-// stops at t = 1.2 s. The older images remember the free space behind it for their 0.6 s; once
+// stops at t = 1.2 s. The older images remember the free space behind it for a while; once
 // they hold only the stopped ball, no test fires and test 4 may carry it carry_generations
-// generations more (a generation: about the buffer delay, 0.1 s), then it is static. Test 1 runs without its 3x3
-// fallback here: with it, and with a surface behind, the ball's edge pixels, which hold only its own dynamic points or
-// mix them with the background, keep test 1 firing on a stopped object that was found moving (docs/detect.md). Returns
-// the ball's counts from t = from_s.
-Counts BallThatStops(int carry_generations, double from_s) {
+// generations more (a generation: about one depth image, 0.1 s), then it is static. Test 1
+// runs without its 3x3 fallback here: with it, and with a surface behind, the ball's edge
+// pixels, which hold only its own dynamic points or mix them with the background, keep test 1
+// firing on a stopped object that was found moving (docs/detect.md). Returns the ball's counts
+// from t = from_s and sets last_dynamic_s to the last time it had a frame-out dynamic point.
+Counts BallThatStops(int carry_generations, double from_s, double& last_dynamic_s) {
   Scene scene;
   scene.ground = false;
   Primitive ball = Sphere(2, {4.0, -4.2 - 3.0 * 0.8, 1.0}, 0.4, {0.0, 3.0, 0.0});
@@ -761,11 +764,13 @@ Counts BallThatStops(int carry_generations, double from_s) {
   o.neighbour_fallback = false;
   MovingPointDetector det(o);
   Counts c;
+  last_dynamic_s = -1.0;
   RunSequence(det, scene, Camera(80), 30.0, 105, StaticPose({0.0, 0.0, 1.0}), 37,
               [&](int, double t, const Frame& f, const FrameLabels& labels) {
-                if (t < from_s) return;
                 for (std::size_t i = 0; i < f.points.size(); ++i) {
-                  if (f.truth[i] == 2) Add(c, labels, i);
+                  if (f.truth[i] != 2) continue;
+                  if (labels.frame_out[i] == PointLabel::kDynamic) last_dynamic_s = t;
+                  if (t >= from_s) Add(c, labels, i);
                 }
               });
   return c;
@@ -773,19 +778,25 @@ Counts BallThatStops(int carry_generations, double from_s) {
 
 TEST(DetectorTest4, AStoppedBallIsCarriedOnlyItsGenerationsMore) {
   if (kSlowBuild) GTEST_SKIP() << kOptimizedOnly;
-  // Measured: the ball is dynamic in every frame to t = 2.67 s and static in every frame from
-  // 2.70 s, 1.5 s after the stop (0.6 s of images, then 10 generations of test 4).
   const int carry = DetectorOptions::Preset("depth_camera").carry_generations;
   ASSERT_GT(carry, 0);
-  ASSERT_LE(carry, 15);
-  const Counts moving = BallThatStops(carry, 0.9);
-  const Counts settled = BallThatStops(carry, 2.8);
-  const Counts settled_long = BallThatStops(250, 2.8);
-  SCOPED_TRACE(Report("from 0.9 s: " + Describe(moving) + " | from 2.8 s: " + Describe(settled) +
-                      " | with 250 frames of carry: " + Describe(settled_long)));
-  ASSERT_GT(settled.points, 1000);
+  double last0 = 0.0, last = 0.0, last_more = 0.0, last_long = 0.0;
+  BallThatStops(0, 2.8, last0);
+  const Counts moving = BallThatStops(carry, 0.9, last);
+  BallThatStops(carry + 1, 2.8, last_more);
+  const Counts settled_long = BallThatStops(250, 2.8, last_long);
+  SCOPED_TRACE(Report("last dynamic at " + std::to_string(last0) + " s without test 4, " + std::to_string(last) +
+                      " s with the preset's " + std::to_string(carry) + " generation(s), " + std::to_string(last_more) +
+                      " s with one more; from 0.9 s: " + Describe(moving) +
+                      " | with 250 generations, from 2.8 s: " + Describe(settled_long)));
+  ASSERT_GT(settled_long.points, 1000);
   EXPECT_GT(moving.frame_dyn, moving.points / 4);
-  EXPECT_LT(settled.FrameRate(), 0.01);
+  // Each generation adds about one image (3 frames, 0.1 s) after the last test 1-3 event.
+  EXPECT_GT(last, last0 + 0.05);
+  EXPECT_LT(last, last0 + carry * 0.25 + 0.05);
+  EXPECT_GT(last_more, last + 0.05);
+  EXPECT_LT(last_more, last + 0.25);
+  EXPECT_LT(last_more, 2.8);
   // With a bound beyond the run the stopped ball stays dynamic: the bound is what ends it.
   EXPECT_GT(settled_long.FrameRate(), 0.5);
 }
@@ -1176,6 +1187,38 @@ void ExpectRefused(const Status& s, const FrameLabels& labels, const char* word)
   EXPECT_TRUE(labels.test.empty());
 }
 
+// free_votes1 changes only votes against free space: where every ray of the camera hits a
+// surface (the ball of DetectorTest1 crossing before the wall, under a ceiling; the camera
+// flying at the wall at 1.5 m/s, so the images vote differently), the labels with one
+// free-space vote are those with occluded_map_thr1's, frame by frame.
+TEST(DetectorFreeSpace, OneVoteAgainstFreeSpaceLeavesAWorldOfSurfacesAsItWas) {
+  if (kSlowBuild) GTEST_SKIP() << kOptimizedOnly;
+  Scene scene;
+  scene.objects.push_back(Box(1, {7.25, 0.0, 1.5}, {0.25, 8.0, 1.5}));
+  scene.objects.push_back(Box(3, {3.5, 0.0, 3.1}, {4.0, 8.0, 0.1}));  // the ceiling
+  scene.objects.push_back(Sphere(2, {4.0, -4.2 - 3.0 * 0.8, 1.0}, 0.4, {0.0, 3.0, 0.0}));
+  DetectorOptions one = DetectorOptions::Preset("depth_camera");
+  one.free_votes1 = 1;
+  MovingPointDetector a(DetectorOptions::Preset("depth_camera"));
+  MovingPointDetector b(one);
+  const Sensor sensor = Camera(80);
+  const PoseAt pose_at = [](double t) { return Pose::FromXyzRpy({1.5 * t, 0.0, 1.0}, 0.0, 0.0, 0.0); };
+  std::mt19937 rng(43);
+  FrameLabels la, lb;
+  long found = 0;
+  for (int k = 0; k < 60; ++k) {
+    const double t = k / 30.0;
+    const Frame f = Cast(scene, sensor, t, pose_at, &rng);
+    ASSERT_EQ(f.points.size(), sensor.dirs_S.size()) << "a ray found no surface";
+    ASSERT_TRUE(a.Detect(t, pose_at(t), f.points, la).ok());
+    ASSERT_TRUE(b.Detect(t, pose_at(t), f.points, lb).ok());
+    SCOPED_TRACE("frame " + std::to_string(k));
+    ExpectSameLabels(la, lb);
+    found += Dynamic(la);
+  }
+  EXPECT_GT(found, 500);  // the ball was found: the comparison is not between two empty sets
+}
+
 TEST(DetectorOrder, TheTestsDoNotDependOnTheOrderOfThePoints) {
   // The tests visit a frame's points in pixel-block order when they come in no spatial order
   // (a scanning LiDAR) and in their own order when they mostly do (a camera's raster). The
@@ -1504,6 +1547,7 @@ TEST(DetectorDeterminism, TheSameSequenceGivesTheSameLabels) {
   EXPECT_EQ(sa.fired1, sb.fired1);
   EXPECT_EQ(sa.fired2, sb.fired2);
   EXPECT_EQ(sa.fired3, sb.fired3);
+  EXPECT_EQ(sa.fired4, sb.fired4);
   EXPECT_EQ(sa.clusters_kept, sb.clusters_kept);
   EXPECT_EQ(sa.clusters_dropped, sb.clusters_dropped);
   EXPECT_EQ(a.MemoryBytes(), b.MemoryBytes());

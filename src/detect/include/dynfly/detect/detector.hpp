@@ -43,8 +43,8 @@
 //     the newest image holds a dynamic point within carry_depth_m + carry_speed_mps * dt in
 //     range and none a static point within carry_depth_m, nor an older image a persistent
 //     static point there (any static point when static_persist_s = 0); at most carry_generations
-//     generations from a point (or a frame-out object) that tests 1-3 fired on. A frame enters
-//     the images buffer_delay_s after its stamp, so a generation lasts at least that long.
+//     generations from a point (or a frame-out object) that tests 1-3 fired on; a generation
+//     lasts about one depth image (max of buffer_delay_s and depth_image_dur_s).
 // Test 1 compares with static points only; tests 2 and 3 chain through any points.
 //
 // Frame-out (what the paper uses): the frame's event points (point-out dynamic) are put into
@@ -166,12 +166,14 @@ struct DetectorOptions {
   // none of them a static point within carry_depth_m, and those pixels of no older image a
   // persistent one (a box the object's frame-out box took). The chain is bounded: a point's
   // generation is 0 when tests 1-3 fired on it (or on its frame-out object) and the source's
-  // plus one when carried; a point carries only up to carry_generations generations, so an object
-  // seen whole with no background left to occlude (a sphere a metre from the camera) stays
-  // found that long, and a false detection dies out after as long. A generation lasts from
-  // buffer_delay_s to buffer_delay_s + depth_image_dur_s (the source is in the newest image):
-  // 10 are 1-2 s for the depth camera and the Mid-360 alike.
-  int carry_generations = 10;    // ours, measured (docs/detect.md)
+  // plus one when carried; a point continues only sources of generations below
+  // carry_generations, so an object seen whole with no background left to occlude (a sphere a
+  // metre from the camera) stays found that long, and a false detection or a stopped object
+  // ends after as long. The source lies in the newest image, whose least generation rises once
+  // a newer image opens: a generation lasts about max(buffer_delay_s, depth_image_dur_s), 0.1 s
+  // for the depth camera, 0.4 s for the Mid-360. One generation scored as 2-10 did on every
+  // flown recording (docs/detect.md) and ends soonest.
+  int carry_generations = 1;     // ours, measured (docs/detect.md)
   double carry_depth_m = 0.3;    // ours, measured
   double carry_speed_mps = 3.0;  // ours: the scenes' objects move at 2-6 m/s
   int max_window_px = 6;               // cap of every windowed search's half width in pixels; our choice (bounds the cost)
@@ -260,7 +262,7 @@ struct DetectorOptions {
     v("depth_cons_rad3", s.depth_cons_rad3, "rad", "test 3: edge test half window");
     v("occluded_times3", s.occluded_times3, "-", "test 3: chain links needed");
     v("carry_generations", s.carry_generations, "-",
-      "test 4: generations (of at least buffer_delay_s) a moving surface is continued without tests 1-3 firing on "
+      "test 4: generations (each about one depth image) a moving surface is continued without tests 1-3 firing on "
       "its object (0: off)");
     v("carry_depth_m", s.carry_depth_m, "m", "test 4: range tolerance to the newest image's dynamic points");
     v("carry_speed_mps", s.carry_speed_mps, "m/s", "test 4: growth of that tolerance with the time between the points");
