@@ -285,7 +285,7 @@ struct DetectorOptions {
 
 // Labels of one frame, aligned with its points.
 struct FrameLabels {
-  std::vector<PointLabel> point_out;  // after the three tests
+  std::vector<PointLabel> point_out;  // after the four tests
   std::vector<PointLabel> frame_out;  // after clustering (equal to point_out when frame_out is off)
   std::vector<std::uint8_t> test;     // which test fired per point: 0 none, 1, 2, 3 or 4
   // The labels the options select (frame_out or point_out).
