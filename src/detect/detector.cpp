@@ -626,19 +626,15 @@ int ChainLink(const ImageGeometry& geo, const DepthImage& img, const Pixel& px, 
 
 // A static point (a persistent one if asked) of the 3x3 pixels around px in `img` lies within
 // tol of its range.
-bool StaticAround(const ImageGeometry& geo, const DepthImage& img, const Pixel& px, float tol,
-                  bool persistent_only = false) {
-  const float d = px.range_m;
+bool StaticAround(const ImageGeometry& geo, const DepthImage& img, const Pixel& px, float tol, bool persistent_only) {
   return geo.ForWindow(px.col, px.row, 1, 1, [&](int i) {
-    const PixelCell& cell = img.cells[static_cast<std::size_t>(i)];
-    return cell.static_min <= d + tol && cell.static_max >= d - tol &&
-           FirstStatic(img, static_cast<std::size_t>(i), d, tol, persistent_only) != nullptr;
+    return SeenStatic(img, static_cast<std::size_t>(i), px.range_m, tol, persistent_only);
   });
 }
 
 // Test 4 against the newest image: the generation of the moving surface p continues (the least
 // of the dynamic points within range of p in the 3x3 pixels around it), or kNoGeneration when
-// none does or a static point of those pixels lies within carry_depth_m of p.
+// none does. The caller checks the static points.
 std::uint8_t CarryGeneration(const ImageGeometry& geo, const DepthImage& img, const Pixel& px, double t_p_s,
                              const DetectorOptions& o) {
   const float d = px.range_m;
@@ -657,7 +653,7 @@ std::uint8_t CarryGeneration(const ImageGeometry& geo, const DepthImage& img, co
     }
     return false;
   });
-  return best == kNoGeneration || StaticAround(geo, img, px, depth) ? kNoGeneration : best;
+  return best;
 }
 
 }  // namespace
@@ -951,9 +947,9 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
     pp.dt_s = std::max(0.0F, pt.dt_s);
     int fired = 0;
     bool suspect = false;
+    const Pixel newest_px = n_views > 0 ? pixel_in(0, j) : Pixel{};
     if (n_views > 0) {
       // Test 1, newest image first; stop once the votes are reached or out of reach.
-      const Pixel newest_px = pixel_in(0, j);
       int votes = 0;
       int free_votes = 0;  // votes against free space only (closed images, k > 0)
       for (int k = 0; k < n_views; ++k) {
@@ -1003,22 +999,20 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
       }
     }
     std::uint8_t generation = fired != 0 ? 0 : kNoGeneration;
-    if (fired == 0 && options_.carry_generations > 0 && n_views > 0) {
-      const Pixel newest_px = pixel_in(0, j);
-      if (newest_px.ok) {
-        std::uint8_t g = CarryGeneration(m.geo, *views[0].img, newest_px, t_p, options_);
-        // Nor on a surface an older image holds static (a box the object's frame-out box took).
-        for (int k = 1; k < n_views && g < options_.carry_generations; ++k) {
-          const Pixel px = pixel_in(k, j);
-          if (px.ok &&
-              StaticAround(m.geo, *views[k].img, px, static_cast<float>(options_.carry_depth_m), persistence)) {
-            g = kNoGeneration;
-          }
+    if (fired == 0 && options_.carry_generations > 0 && newest_px.ok) {
+      std::uint8_t g = CarryGeneration(m.geo, *views[0].img, newest_px, t_p, options_);
+      // Not on a surface the newest image holds static, nor one an older image holds static
+      // and persistent (a box the object's frame-out box took).
+      for (int k = 0; k < n_views && g < options_.carry_generations; ++k) {
+        const Pixel px = k == 0 ? newest_px : pixel_in(k, j);
+        if (px.ok &&
+            StaticAround(m.geo, *views[k].img, px, static_cast<float>(options_.carry_depth_m), k > 0 && persistence)) {
+          g = kNoGeneration;
         }
-        if (g < options_.carry_generations) {
-          fired = 4;
-          generation = static_cast<std::uint8_t>(g + 1);
-        }
+      }
+      if (g < options_.carry_generations) {
+        fired = 4;
+        generation = static_cast<std::uint8_t>(g + 1);
       }
     }
     m.event_generation[i] = generation;
