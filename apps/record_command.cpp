@@ -13,18 +13,21 @@ namespace {
 struct RecordArgs {
   std::string scene = "paper_scene1";
   std::string path = "straight";
+  std::string planner = "dynipc-oracle";
   sim::RecordOptions options;
 };
 
 void RunRecord(const RecordArgs& args) {
   const sim::Scene scene = sim::LoadScene(args.scene);
   sim::RecordOptions options = args.options;
+  if (args.path != "flown" && args.planner != "dynipc-oracle") throw Error("--planner applies to --path flown");
   if (args.path == "flown") {
     if (options.speed_mps > 0.0) throw Error("--speed applies to --path straight; a flown path keeps its own speeds");
-    // The closed loop with ground-truth perception, so the recording does not depend on the
-    // detector or tracker that will be evaluated on it.
+    // By default the closed loop with ground-truth perception, so the recording does not
+    // depend on the detector or tracker that will be evaluated on it; another planner's flight
+    // (up to its collision) replays what that planner saw.
     bench::TrialOptions trial;
-    trial.planner = system::Planner::kDynIpcOracle;
+    trial.planner = system::ParsePlanner(args.planner);
     trial.seed = options.seed;
     const bench::TrialResult flight = bench::RunTrial(scene, trial);
     std::printf("flew %s seed %llu with %s: %s (%s), %.2f s\n", scene.name.c_str(),
@@ -68,12 +71,15 @@ void AddSceneCommands(CLI::App& app) {
                   "Flight speed [m/s] of the straight line; 0: the scene's reference_speed_mps")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
-  rec->add_option(
-         "--path", args->path,
-         "straight: the start-to-goal line at --speed (may run through obstacles); flown: the flight of a "
-         "closed-loop trial with the dynipc-oracle planner and the same seed (collision-free where it succeeds)")
+  rec->add_option("--path", args->path,
+                  "straight: the start-to-goal line at --speed (may run through obstacles); flown: the flight of a "
+                  "closed-loop trial with the same seed (by --planner; collision-free where it succeeds)")
       ->capture_default_str()
       ->check(CLI::IsMember({"straight", "flown"}));
+  rec->add_option("--planner", args->planner,
+                  "With --path flown: the planner whose flight is recorded (dynipc-oracle, dynipc, ipc)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"dynipc-oracle", "dynipc", "ipc"}));
   rec->callback([args] { RunRecord(*args); });
 
   CLI::App* list = app.add_subcommand("scenes", "List the built-in scenes");
