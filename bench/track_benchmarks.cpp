@@ -1,5 +1,6 @@
 // Speed of the tracker (Release, one core). Run: build/bench/track_benchmarks
-// Target (issue 4): one frame of 10 objects of 200 points each in at most 0.2 ms.
+// Target (issue 4): one frame of 10 objects of 200 points each in at most 0.2 ms. The third
+// argument: static points given with the view (the occluder test; 19,200 = a 160 x 120 frame).
 #include <benchmark/benchmark.h>
 
 #include <cmath>
@@ -31,12 +32,21 @@ void TrackerFrame(benchmark::State& state) {
       }
     }
   }
+  // Static points over the camera's view at 2-12 m: the frame's surfaces.
+  const auto n_static = static_cast<std::size_t>(state.range(2));
+  std::vector<Eigen::Vector3f> statics;
+  std::uniform_real_distribution<double> u(-0.95, 0.95), w(-0.55, 0.55), range(2.0, 12.0);
+  for (std::size_t i = 0; i < n_static; ++i) {
+    const Eigen::Vector3d d = Eigen::Vector3d(1.0, u(rng), w(rng)).normalized();
+    statics.push_back((range(rng) * d).cast<float>());
+  }
   Tracker tracker;
   // As the Navigator runs it: with the sensor origin (depth completion) and a depth camera's
-  // view at the origin (the border test of every clustered point).
+  // view at the origin (the border test of every clustered point), with the frame's static points.
   const Eigen::Vector3d origin = Eigen::Vector3d::Zero();
   SensorView view;
   view.fov = FieldOfView::Pinhole(87.0 * M_PI / 180.0, 58.0 * M_PI / 180.0);
+  view.static_points_W = n_static > 0 ? &statics : nullptr;
   double t = 0.0;
   std::size_t f = 0;
   for (auto _ : state) {
@@ -51,7 +61,12 @@ void TrackerFrame(benchmark::State& state) {
   }
   state.counters["tracks"] = static_cast<double>(tracker.tracks().size());
 }
-BENCHMARK(TrackerFrame)->Args({10, 200})->Args({3, 2000})->Unit(benchmark::kMicrosecond);
+BENCHMARK(TrackerFrame)
+    ->Args({10, 200, 0})
+    ->Args({3, 2000, 0})
+    ->Args({10, 200, 19200})
+    ->Args({3, 2000, 19200})
+    ->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 }  // namespace dynfly::track

@@ -88,10 +88,12 @@ TrackEvalResult EvaluateTracking(const std::string& sequence_dir, const TrackEva
   std::size_t matched_object_frames = 0;
   track::HungarianSolver matcher;
   std::vector<Eigen::Vector3f> points;
+  std::vector<Eigen::Vector3f> static_points;  // the frame's other points: occluders for the tracker
 
   for (std::size_t f = 0; f < frames; ++f) {
     const io::SequenceFrame frame = seq.Read(f);
     points.clear();
+    static_points.clear();
     std::map<std::uint32_t, int> returns;
     if (use_detector) {
       detector->Detect(frame.stamp_s, frame.T_WS, frame.points, detected)
@@ -101,10 +103,10 @@ TrackEvalResult EvaluateTracking(const std::string& sequence_dir, const TrackEva
       const bool truth_moving = io::IsMovingLabel(frame.labels[k]);
       if (truth_moving) ++returns[io::LabelInstance(frame.labels[k])];
       const bool moving = use_detector ? detected.frame_out[k] == PointLabel::kDynamic : truth_moving;
-      if (!moving) continue;
       const Eigen::Vector3d p_W = frame.T_WS * frame.points[k].xyz().cast<double>();
-      points.push_back(p_W.cast<float>());
+      (moving ? points : static_points).push_back(p_W.cast<float>());
     }
+    view.static_points_W = options.sensor_view ? &static_points : nullptr;
     const SteadyTimer timer;
     view.T_WS = frame.T_WS;
     tracker.Update(frame.stamp_s, points, &frame.T_WS.p, &view).ThrowIfError("eval-track frame " + std::to_string(f));

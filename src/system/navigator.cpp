@@ -234,6 +234,7 @@ Status Navigator::OnFrame(const PointCloud& cloud, const Pose& T_WS, const std::
   timer.Restart();
   if (options_.planner == Planner::kDynIpc) {
     view_.T_WS = T_WS;
+    view_.static_points_W = &static_W_;  // the occluders of objects coming out from behind them
     const Status s = tracker_->Update(t, dynamic_W_, &T_WS.p, &view_);
     if (!s.ok()) return refuse(s);
     tracks_ = tracker_->ConfirmedTracks();

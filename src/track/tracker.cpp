@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <numbers>
 
@@ -12,10 +13,12 @@
 namespace dynfly::track {
 
 Status TrackerOptions::Validate() const {
-  Status s = check::First({check::Positive("voxel_m", voxel_m), check::Positive("cluster_eps_m", cluster_eps_m), check::Positive("gate_m", gate_m), check::NonNegative("reacquire_gate_m", reacquire_gate_m),
+  Status s = check::First({check::Positive("voxel_m", voxel_m), check::Positive("cluster_eps_m", cluster_eps_m),
+                           check::Positive("gate_m", gate_m), check::NonNegative("reacquire_gate_m", reacquire_gate_m),
                            check::NonNegative("reacquire_speed_mps", reacquire_speed_mps),
                            check::NonNegative("size_weight", size_weight), check::Positive("max_coast_s", max_coast_s),
-                           check::Positive("fit_window_s", fit_window_s), check::NonNegative("fit_time_constant_s", fit_time_constant_s),
+                           check::Positive("fit_window_s", fit_window_s),
+                           check::NonNegative("fit_time_constant_s", fit_time_constant_s),
                            check::Positive("free_fall_tolerance_mps2", free_fall_tolerance_mps2),
                            check::NonNegative("min_free_fall_span_s", min_free_fall_span_s),
                            check::NonNegative("free_fall_prior_vz_mps", free_fall_prior_vz_mps),
@@ -23,18 +26,32 @@ Status TrackerOptions::Validate() const {
                            check::InRange("size_smoothing", size_smoothing, 0.0, 1.0),
                            check::NonNegative("max_depth_completion_m", max_depth_completion_m),
                            check::InRange("truncation_margin_deg", truncation_margin_deg, 0.0, 45.0),
-                           check::InRange("truncated_weight", truncated_weight, 1e-6, 1.0)});
+                           check::InRange("truncated_weight", truncated_weight, 1e-6, 1.0),
+                           check::InRange("occlusion_margin_deg", occlusion_margin_deg, 0.0, 10.0),
+                           check::NonNegative("occlusion_depth_m", occlusion_depth_m)});
   if (!s.ok()) return s;
   if (cluster_min_points < 1) return Status::Invalid("cluster_min_points must be >= 1, got " + std::to_string(cluster_min_points));
   if (min_cluster_points < 1) return Status::Invalid("min_cluster_points must be >= 1, got " + std::to_string(min_cluster_points));
   if (confirm_detections < 1) return Status::Invalid("confirm_detections must be >= 1, got " + std::to_string(confirm_detections));
-  if (min_full_views < 1) return Status::Invalid("min_full_views must be >= 1, got " + std::to_string(min_full_views));
+  if (min_full_views < 0) return Status::Invalid("min_full_views must be >= 0, got " + std::to_string(min_full_views));
   if (free_fall_prior_samples < 2) {
     return Status::Invalid("free_fall_prior_samples must be >= 2, got " + std::to_string(free_fall_prior_samples));
   }
   if (maneuver_keep < 0) return Status::Invalid("maneuver_keep must be >= 0, got " + std::to_string(maneuver_keep));
   return Status::Ok();
 }
+
+// A cluster as the view saw it: its frame V, its extent in V and in V's image plane (y/x and
+// z/x: lo, hi, lo, hi), its nearest range and the sides it is cut on.
+struct Tracker::ClusterView {
+  static constexpr double kBig = std::numeric_limits<double>::infinity();
+  Eigen::Matrix3d R_SV = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d lo_V = Eigen::Vector3d::Constant(kBig);
+  Eigen::Vector3d hi_V = Eigen::Vector3d::Constant(-kBig);
+  Eigen::Vector4d uv = Eigen::Vector4d(kBig, -kBig, kBig, -kBig);
+  double range_min_m = kBig;
+  unsigned borders = 0;
+};
 
 Tracker::Tracker(const TrackerOptions& options) : options_(options) { options_.Validate().ThrowIfError("tracker"); }
 
@@ -189,36 +206,208 @@ void Tracker::Cluster(const std::vector<Eigen::Vector3f>& points, const Eigen::V
       center[c] = o + lateral_mean[c] + depth * dir[c];
     }
   }
-  // Half sizes about the centers; with a view, the clusters cut by its border (a point within
-  // the margin of it) and each cluster's extent in the sensor frame.
+  // Half sizes about the centers and extents in W; with a view, each cluster's own view frame
+  // V (x along the ray to its center, z the sensor's up made square to it), its extent there,
+  // and the borders that cut it: the view's (a point within the margin of it) and, given the
+  // frame's static points, a nearer static surface beside it.
   std::vector<Eigen::Vector3d> half(clusters, Eigen::Vector3d::Zero());
-  std::vector<unsigned> borders(clusters, 0);
   const double big = std::numeric_limits<double>::infinity();
-  std::vector<Eigen::Vector3d> lo_S(clusters, Eigen::Vector3d::Constant(big)), hi_S(clusters, Eigen::Vector3d::Constant(-big));
-  const bool with_view = view != nullptr && view->fov.kind != FieldOfView::Kind::kUnbounded;
-  const ViewBorderTest border(with_view ? view->fov : FieldOfView{}, options_.truncation_margin_deg * (std::numbers::pi / 180.0));
-  const Eigen::Matrix3d R_SW = with_view ? Eigen::Matrix3d(view->T_WS.R().transpose()) : Eigen::Matrix3d::Identity();
-  const Eigen::Vector3d o_S = with_view ? view->T_WS.p : Eigen::Vector3d::Zero();
+  std::vector<Eigen::Vector3d> lo_W(clusters, Eigen::Vector3d::Constant(big)),
+      hi_W(clusters, Eigen::Vector3d::Constant(-big));
   for (std::size_t i = 0; i < points.size(); ++i) {
     const int c = point_label_[i];
     if (c < 0) continue;
     const Eigen::Vector3d p = points[i].cast<double>();
     half[c] = half[c].cwiseMax((p - center[c]).cwiseAbs());
-    if (!with_view) continue;
-    const Eigen::Vector3d d = R_SW * (p - o_S);
-    borders[c] |= border.Borders(d);
-    lo_S[c] = lo_S[c].cwiseMin(d);
-    hi_S[c] = hi_S[c].cwiseMax(d);
+    lo_W[c] = lo_W[c].cwiseMin(p);
+    hi_W[c] = hi_W[c].cwiseMax(p);
   }
+  const bool with_view = view != nullptr && view->fov.kind != FieldOfView::Kind::kUnbounded;
+  std::vector<ClusterView> cv(with_view ? clusters : 0);
+  if (with_view) ViewClusters(points, center, count, *view, cv);
   for (int c = 0; c < clusters; ++c) {
     if (count[c] < options_.min_cluster_points) continue;
-    Detection d{Cuboid{center[c], half[c]}, count[c], borders[c]};
+    Detection d{Cuboid{center[c], half[c]}, count[c]};
+    d.lo_W = lo_W[c];
+    d.hi_W = hi_W[c];
     if (with_view) {
-      d.lo_S = lo_S[c];
-      d.hi_S = hi_S[c];
+      d.borders = cv[c].borders;
+      d.R_WV = view->T_WS.R() * cv[c].R_SV;
+      d.lo_V = cv[c].lo_V;
+      d.hi_V = cv[c].hi_V;
     }
     detections_.push_back(d);
   }
+}
+
+void Tracker::ViewClusters(const std::vector<Eigen::Vector3f>& points, const std::vector<Eigen::Vector3d>& center,
+                           const std::vector<int>& count, const SensorView& view, std::vector<ClusterView>& cv) {
+  const auto clusters = static_cast<int>(cv.size());
+  const Eigen::Matrix3d R_SW = view.T_WS.R().transpose();
+  const Eigen::Vector3d& o = view.T_WS.p;
+  const bool pinhole = view.fov.kind == FieldOfView::Kind::kPinhole;
+  for (int c = 0; c < clusters; ++c) {
+    const Eigen::Vector3d ray = R_SW * (center[c] - o);
+    const Eigen::Vector3d x = ray.norm() > 1e-9 ? Eigen::Vector3d(ray.normalized()) : Eigen::Vector3d::UnitX();
+    // Up made square to x (the sensor's x when looking exactly straight up or down).
+    const Eigen::Vector3d up = std::abs(x.z()) < 1.0 - 1e-9 ? Eigen::Vector3d::UnitZ() : Eigen::Vector3d::UnitX();
+    const Eigen::Vector3d z = (up - up.dot(x) * x).normalized();
+    cv[c].R_SV.col(0) = x;
+    cv[c].R_SV.col(1) = z.cross(x);
+    cv[c].R_SV.col(2) = z;
+  }
+  const ViewBorderTest border(view.fov, options_.truncation_margin_deg * (std::numbers::pi / 180.0));
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    const int c = point_label_[i];
+    if (c < 0) continue;
+    ClusterView& v = cv[c];
+    const Eigen::Vector3d d_S = R_SW * (points[i].cast<double>() - o);
+    // The view's borders in V: a pinhole's sides of the image are its own axes' (V turns with
+    // the ray, so they stay about the same); a spherical view's elevation limits are below and above.
+    const unsigned b = border.Borders(d_S);
+    v.borders |= pinhole ? b
+                         : ((b & ViewBorderTest::kBelow) != 0 ? unsigned{ViewBorderTest::kMinusZ} : 0U) |
+                               ((b & ViewBorderTest::kAbove) != 0 ? unsigned{ViewBorderTest::kPlusZ} : 0U);
+    const Eigen::Vector3d d_V = v.R_SV.transpose() * d_S;
+    v.lo_V = v.lo_V.cwiseMin(d_V);
+    v.hi_V = v.hi_V.cwiseMax(d_V);
+    if (d_V.x() > 1e-3) {
+      const double u = d_V.y() / d_V.x();
+      const double w = d_V.z() / d_V.x();
+      v.uv = Eigen::Vector4d(std::min(v.uv[0], u), std::max(v.uv[1], u), std::min(v.uv[2], w), std::max(v.uv[3], w));
+      v.range_min_m = std::min(v.range_min_m, d_S.norm());
+    }
+  }
+  if (view.static_points_W == nullptr || options_.occlusion_margin_deg <= 0.0 || clusters == 0) return;
+  // Occlusion: a static point nearer than a cluster by occlusion_depth_m, within
+  // occlusion_margin_deg beside its extent (in V's image plane), cuts it on that side. The
+  // ground in front of an object standing on it cuts it below: its center is then placed from
+  // its top (keeping that cut scored better on the forest recordings than leaving out the
+  // points below the object's lowest one, docs/track.md). O(static points x clusters), most
+  // rejected by range or by a cone test.
+  const double margin = std::tan(options_.occlusion_margin_deg * (std::numbers::pi / 180.0));
+  // The clusters to test, in W and in float: V's axes, the squared range a point must be
+  // nearer than, and the squared cosine of the cone around x of V holding the cluster's extent
+  // plus the margin.
+  struct Probe {
+    int c;
+    Eigen::Vector3f x, y, z;
+    float range2_lim, cos2;  // [m^2], [-]
+  };
+  std::vector<Probe> probes;
+  const Eigen::Matrix3d R_WS = view.T_WS.R();
+  for (int c = 0; c < clusters; ++c) {
+    const ClusterView& v = cv[c];
+    const double range_lim_m = v.range_min_m - options_.occlusion_depth_m;
+    if (count[c] < options_.min_cluster_points || !(range_lim_m > 0.0) ||
+        !(v.range_min_m < std::numeric_limits<double>::infinity()))
+      continue;
+    const double tu = std::max(std::abs(v.uv[0]), std::abs(v.uv[1])) + margin;
+    const double tw = std::max(std::abs(v.uv[2]), std::abs(v.uv[3])) + margin;
+    const Eigen::Matrix3d R_WV = R_WS * v.R_SV;
+    probes.push_back({c, R_WV.col(0).cast<float>(), R_WV.col(1).cast<float>(), R_WV.col(2).cast<float>(),
+                      static_cast<float>(range_lim_m * range_lim_m),
+                      static_cast<float>(1.0 / (1.0 + tu * tu + tw * tw))});
+  }
+  if (probes.empty()) return;
+  // The points relative to the sensor, as arrays, then one pass per cluster that the compiler
+  // vectorizes (range and cone tests into a mask); only the few points in the cone are looked at.
+  const std::vector<Eigen::Vector3f>& statics = *view.static_points_W;
+  const std::size_t n = statics.size();
+  occ_.dx.resize(n);
+  occ_.dy.resize(n);
+  occ_.dz.resize(n);
+  occ_.r2.resize(n);
+  occ_.mask.resize(n);
+  const float ox = static_cast<float>(o.x()), oy = static_cast<float>(o.y()), oz = static_cast<float>(o.z());
+  float* dx = occ_.dx.data();
+  float* dy = occ_.dy.data();
+  float* dz = occ_.dz.data();
+  float* r2 = occ_.r2.data();
+  std::uint8_t* mask = occ_.mask.data();
+  for (std::size_t i = 0; i < n; ++i) {
+    dx[i] = statics[i].x() - ox;
+    dy[i] = statics[i].y() - oy;
+    dz[i] = statics[i].z() - oz;
+    r2[i] = dx[i] * dx[i] + dy[i] * dy[i] + dz[i] * dz[i];
+  }
+  for (const Probe& p : probes) {
+    const float ax = p.x.x(), ay = p.x.y(), az = p.x.z(), range2_lim = p.range2_lim, cos2 = p.cos2;
+    for (std::size_t i = 0; i < n; ++i) {
+      const float x = ax * dx[i] + ay * dy[i] + az * dz[i];
+      // Not finite points fail every comparison.
+      mask[i] = static_cast<std::uint8_t>((r2[i] < range2_lim) & (x > 0.0F) & (x * x >= cos2 * r2[i]));
+    }
+    ClusterView& v = cv[p.c];
+    for (std::size_t i = 0; i < n; ++i) {
+      if (i + 8 <= n && i % 8 == 0) {  // eight at a time where none is set (most)
+        std::uint64_t word = 0;
+        std::memcpy(&word, mask + i, 8);
+        if (word == 0) {
+          i += 7;
+          continue;
+        }
+      }
+      if (mask[i] == 0) continue;
+      const Eigen::Vector3f d(dx[i], dy[i], dz[i]);
+      const double x = p.x.dot(d);
+      const double u = p.y.dot(d) / x;
+      const double w = p.z.dot(d) / x;
+      const bool in_u = u >= v.uv[0] && u <= v.uv[1];
+      const bool in_w = w >= v.uv[2] && w <= v.uv[3];
+      if (in_w && u > v.uv[1] && u <= v.uv[1] + margin) v.borders |= ViewBorderTest::kPlusY;
+      if (in_w && u < v.uv[0] && u >= v.uv[0] - margin) v.borders |= ViewBorderTest::kMinusY;
+      if (in_u && w > v.uv[3] && w <= v.uv[3] + margin) v.borders |= ViewBorderTest::kPlusZ;
+      if (in_u && w < v.uv[2] && w >= v.uv[2] - margin) v.borders |= ViewBorderTest::kMinusZ;
+    }
+  }
+}
+
+Eigen::Vector3d Tracker::AnchoredCenter(const Anchor& a, const Eigen::Vector3d& half_size_W) {
+  // The track's half size along V's axes: the support of the ellipsoid inscribed in its box
+  // (exact for a round object at any yaw; the box's own support would grow to 1.41 r for a
+  // sphere seen at 45 degrees to W's axes).
+  const Eigen::Vector3d H_V = (a.R_WV.transpose().cwiseAbs2() * half_size_W.cwiseAbs2()).cwiseSqrt();
+  Eigen::Vector3d c_V = a.c_V;
+  for (int axis = 1; axis <= 2; ++axis) {
+    const bool p = (a.borders & (axis == 1 ? ViewBorderTest::kPlusY : ViewBorderTest::kPlusZ)) != 0;
+    const bool m = (a.borders & (axis == 1 ? ViewBorderTest::kMinusY : ViewBorderTest::kMinusZ)) != 0;
+    if (p != m) c_V[axis] = p ? a.lo_V[axis] + H_V[axis] : a.hi_V[axis] - H_V[axis];
+  }
+  return a.R_WV * c_V + a.o_W;
+}
+
+Tracker::Sample Tracker::TakeSample(const Detection& d, const SensorView* view, const Eigen::Vector3d& half_size_W,
+                                    bool complete) const {
+  // A detection cut by the border of the view or by a nearer static surface beside it: the
+  // hidden side of the object is beyond the cut, so its center lies the track's half size
+  // inside the visible edge opposite the cut (along V's axes). The sample keeps that edge, and
+  // every fit places its center from the track's size then: with the size still growing (an
+  // object coming out from behind a box), all the samples agree and the edge's motion alone
+  // gives the velocity.
+  Sample out;
+  out.center = d.box.center_W;
+  out.weight = BaseWeight(d);
+  if (!d.truncated() || view == nullptr || !complete || (d.borders & ViewBorderTest::kBehind) != 0) return out;
+  Anchor& a = out.anchor;
+  a.active = true;
+  a.R_WV = d.R_WV;
+  a.o_W = view->T_WS.p;
+  a.c_V = a.R_WV.transpose() * (d.box.center_W - a.o_W);
+  a.lo_V = d.lo_V;
+  a.hi_V = d.hi_V;
+  a.borders = d.borders;
+  Eigen::Vector3d weight_V =
+      Eigen::Vector3d::Constant(options_.truncated_weight);  // the depth stays as biased as it was
+  for (int axis = 1; axis <= 2; ++axis) {
+    const bool p = (d.borders & (axis == 1 ? ViewBorderTest::kPlusY : ViewBorderTest::kPlusZ)) != 0;
+    const bool m = (d.borders & (axis == 1 ? ViewBorderTest::kMinusY : ViewBorderTest::kMinusZ)) != 0;
+    if (p != m || !p) weight_V[axis] = 1.0;  // completed, or not cut along it (cut on both sides: nothing to anchor on)
+  }
+  out.center = AnchoredCenter(a, half_size_W);
+  // The information of the sample, per axis of V, turned into W.
+  out.weight = a.R_WV * weight_V.asDiagonal() * a.R_WV.transpose();
+  return out;
 }
 
 Eigen::Matrix3d Tracker::BaseWeight(const Detection& d) const {
@@ -340,46 +529,28 @@ Status Tracker::Update(double t_s, const std::vector<Eigen::Vector3f>& dynamic_p
       continue;
     }
     const Detection& d = detections_[static_cast<std::size_t>(j)];
-    // A detection cut by the border of a pinhole view, of a track whose size is known: the
-    // hidden side of the object is beyond the cut border, so its center is placed the track's
-    // half size inside the visible edge opposite that border (in the image's axes).
-    Eigen::Vector3d center = d.box.center_W;
-    Eigen::Matrix3d weight = BaseWeight(d);
-    if (d.truncated() && view != nullptr && view->fov.kind == FieldOfView::Kind::kPinhole && full_views_[i] >= options_.min_full_views &&
-        (d.borders & ViewBorderTest::kBehind) == 0) {
-      const Eigen::Matrix3d R_WS = view->T_WS.R();
-      // The track's half size along S's axes: the support of the ellipsoid inscribed in its box
-      // (exact for a round object at any yaw; the box's own support would grow to 1.41 r for
-      // a sphere seen at 45 degrees to W's axes).
-      const Eigen::Vector3d H_S = (R_WS.transpose().cwiseAbs2() * tr.box.half_size.cwiseAbs2()).cwiseSqrt();
-      Eigen::Vector3d c_S = R_WS.transpose() * (center - view->T_WS.p);
-      Eigen::Vector3d weight_S = Eigen::Vector3d::Constant(options_.truncated_weight);  // the depth stays as biased as it was
-      const auto complete = [&](int axis, unsigned plus, unsigned minus) {
-        const bool p = (d.borders & plus) != 0;
-        const bool m = (d.borders & minus) != 0;
-        if (p == m) {
-          if (!p) weight_S[axis] = 1.0;  // not cut along this axis of the image
-          return;                        // (cut on both sides: nothing to anchor on)
-        }
-        c_S[axis] = p ? d.lo_S[axis] + H_S[axis] : d.hi_S[axis] - H_S[axis];
-        weight_S[axis] = 1.0;
-      };
-      complete(1, ViewBorderTest::kPlusY, ViewBorderTest::kMinusY);
-      complete(2, ViewBorderTest::kPlusZ, ViewBorderTest::kMinusZ);
-      center = R_WS * c_S + view->T_WS.p;
-      // The information of the sample, per axis of S, turned into W.
-      weight = R_WS * weight_S.asDiagonal() * R_WS.transpose();
+    if (!d.truncated()) {
+      tr.box.half_size = (1.0 - options_.size_smoothing) * tr.box.half_size + options_.size_smoothing * d.box.half_size;
+      ++full_views_[i];
     }
+    // Whole or cut, the extent of what was seen is a lower bound of the object's (unless the
+    // cluster took in something else: a second object, flying pixels at a depth edge).
+    tr.box.half_size = tr.box.half_size.cwiseMax(0.5 * (d.hi_W - d.lo_W));
+    const Sample sample = TakeSample(d, view, tr.box.half_size, full_views_[i] >= options_.min_full_views);
+    const Eigen::Vector3d& center = sample.center;
+    const Eigen::Matrix3d& weight = sample.weight;
     // A restart needs a velocity to deviate from: with one sample the prediction is just the
     // last position, and a fast object would otherwise be restarted every frame. The innovation
     // is measured in the sample's information metric, so the center of a cluster cut by the
     // view's border, which moves with what is visible, does not restart the fit along the axes
     // it cannot tell (an object leaving the view would otherwise lose its velocity just then).
     const Eigen::Vector3d innovation = center - predicted[i];
+    auto& anchors = anchors_[i];
     if (reacquired[i] != 0) {
       hist.clear();
       sup.clear();
       quality.clear();
+      anchors.clear();
       // It stays published, at its measured position without a velocity until the new fit has
       // as many samples as a new track needs to be confirmed (a velocity from one or two
       // samples 33 ms apart is mostly noise).
@@ -389,14 +560,21 @@ Status Tracker::Update(double t_s, const std::vector<Eigen::Vector3f>& dynamic_p
       hist.erase(hist.begin(), hist.end() - options_.maneuver_keep);
       sup.erase(sup.begin(), sup.end() - options_.maneuver_keep);
       quality.erase(quality.begin(), quality.end() - options_.maneuver_keep);
+      anchors.erase(anchors.begin(), anchors.end() - options_.maneuver_keep);
     }
     hist.emplace_back(t_s, center);
     sup.push_back(d.points);
     quality.push_back(weight);
+    anchors.push_back(sample.anchor);
     while (!hist.empty() && t_s - hist.front().first > options_.fit_window_s) {
       hist.pop_front();
       sup.pop_front();
       quality.pop_front();
+      anchors.pop_front();
+    }
+    // Cut samples placed from the size as it is now: all agree with one another.
+    for (std::size_t k = 0; k + 1 < hist.size(); ++k) {
+      if (anchors[k].active) hist[k].second = AnchoredCenter(anchors[k], tr.box.half_size);
     }
     Fit(hist, options_, tr.prediction, tr.motion, &sup, &quality);
     if (still_samples_[i] > 0) {
@@ -407,28 +585,28 @@ Status Tracker::Update(double t_s, const std::vector<Eigen::Vector3f>& dynamic_p
       tr.motion = MotionClass::kUnknown;
     }
     tr.box.center_W = center;
-    if (!d.truncated()) {
-      tr.box.half_size = (1.0 - options_.size_smoothing) * tr.box.half_size + options_.size_smoothing * d.box.half_size;
-      ++full_views_[i];
-    }
     tr.v_W = tr.prediction.Velocity(t_s);
     tr.last_seen_s = t_s;
     ++tr.detections;
   }
   for (std::size_t j = 0; j < D; ++j) {
     if (col_to_row[j] >= 0) continue;
+    const Detection& d = detections_[j];
     TrackedObstacle tr;
     tr.id = next_id_++;
-    tr.box = detections_[j].box;
+    tr.box = d.box;  // its half size is at least the half extent already
     tr.last_seen_s = t_s;
     tr.detections = 1;
     tr.prediction.t0_s = t_s;
     tr.prediction.coeffs[0] = tr.box.center_W;
     tracks_.push_back(tr);
     histories_.push_back({{t_s, tr.box.center_W}});
-    supports_.push_back({detections_[j].points});
-    axis_weights_.push_back({BaseWeight(detections_[j])});
-    full_views_.push_back(detections_[j].truncated() ? 0 : 1);
+    supports_.push_back({d.points});
+    // The first sample of a cut object has no size to complete it from: only weighted down
+    // (completing it from its own extent measured worse on the flown recordings).
+    axis_weights_.push_back({BaseWeight(d)});
+    anchors_.push_back({Anchor{}});
+    full_views_.push_back(d.truncated() ? 0 : 1);
     still_samples_.push_back(0);
     ++stats_.born;
   }
@@ -448,6 +626,7 @@ void Tracker::RemoveTracks(Pred&& remove) {
       histories_[w] = std::move(histories_[i]);
       supports_[w] = std::move(supports_[i]);
       axis_weights_[w] = std::move(axis_weights_[i]);
+      anchors_[w] = std::move(anchors_[i]);
       full_views_[w] = full_views_[i];
       still_samples_[w] = still_samples_[i];
     }
@@ -457,6 +636,7 @@ void Tracker::RemoveTracks(Pred&& remove) {
   histories_.resize(w);
   supports_.resize(w);
   axis_weights_.resize(w);
+  anchors_.resize(w);
   full_views_.resize(w);
   still_samples_.resize(w);
 }

@@ -29,7 +29,7 @@ SensorView Camera() {
 }
 
 // The half of a sphere of radius r at c (in W) that faces the camera, sampled every ~3 cm,
-// keeping the points inside the camera's field of view only.
+// keeping the points inside a pinhole camera's field of view only.
 Points SeenSphere(const Eigen::Vector3d& c, double r, const SensorView& view) {
   const Eigen::Vector3d d = (c - view.T_WS.p).normalized();
   const Eigen::Vector3d e1 = d.unitOrthogonal();
@@ -46,7 +46,9 @@ Points SeenSphere(const Eigen::Vector3d& c, double r, const SensorView& view) {
       const double phi = 2.0 * M_PI * j / n;
       const Eigen::Vector3d q = c + r * (-std::cos(theta) * d + std::sin(theta) * (std::cos(phi) * e1 + std::sin(phi) * e2));
       const Eigen::Vector3d s = R_SW * (q - view.T_WS.p);
-      if (s.x() > 0.0 && std::abs(s.y()) <= th * s.x() && std::abs(s.z()) <= tv * s.x()) out.push_back(q.cast<float>());
+      const bool pinhole = view.fov.kind == FieldOfView::Kind::kPinhole;
+      if (!pinhole || (s.x() > 0.0 && std::abs(s.y()) <= th * s.x() && std::abs(s.z()) <= tv * s.x()))
+        out.push_back(q.cast<float>());
     }
   }
   return out;
@@ -85,7 +87,7 @@ TEST(TrackerView, ClustersAtTheBorderOfTheViewAreTruncated) {
 // it leaves, the centers of its cut clusters are biased towards the visible part; completed
 // from the track's size they stay on the true path, and so does the prediction.
 struct CrossingResult {
-  double max_lateral_error_while_cut = 0.0;  // of the track's center, along y (the cut axis)
+  double max_lateral_error_while_cut = 0.0;     // of the track's center across the ray to it, level (the cut axis)
   double max_prediction_error_while_cut = 0.0;  // at 1.0 s ahead
   int cut_frames = 0;
   Eigen::Vector3d half_size = Eigen::Vector3d::Zero();
@@ -98,7 +100,6 @@ CrossingResult Cross(const SensorView& camera, bool use_view) {
   const Eigen::Matrix3d R_WS = camera.T_WS.R();
   const Eigen::Vector3d p0 = camera.T_WS * Eigen::Vector3d(5.0, 1.0, 0.3);
   const Eigen::Vector3d v = R_WS * Eigen::Vector3d(0.0, 3.0, 0.0);
-  const Eigen::Vector3d lateral_W = R_WS.col(1);  // the image's horizontal axis, in W
   const Eigen::Vector3d& origin = camera.T_WS.p;
   Tracker tracker;
   CrossingResult res;
@@ -115,6 +116,10 @@ CrossingResult Cross(const SensorView& camera, bool use_view) {
     const bool cut = c_S.y() + r > std::tan(42.5 * kDeg) * (c_S.x() - r);
     if (!cut) continue;
     ++res.cut_frames;
+    // The cut axis of the cluster's view frame: level (the camera's up made square to the ray)
+    // and square to the ray from the camera to the sphere. Along the ray the center keeps the
+    // depth completion's bias, weighted down in the fit.
+    const Eigen::Vector3d lateral_W = R_WS.col(2).cross(c - origin).normalized();
     res.max_lateral_error_while_cut = std::max(res.max_lateral_error_while_cut, std::abs((tr.box.center_W - c).dot(lateral_W)));
     res.max_prediction_error_while_cut =
         std::max(res.max_prediction_error_while_cut, (tr.prediction.Position(t + 1.0) - (c + v)).norm());
@@ -128,7 +133,7 @@ TEST(TrackerView, CutCentersAreCompletedFromTheTracksSize) {
   const CrossingResult with_view = Cross(view, true);
   const CrossingResult blind = Cross(view, false);
   ASSERT_GE(with_view.cut_frames, 5);
-  // Lateral completion from the known size: the center stays on the true path across the view
+  // Lateral completion from the known size: the center stays on the true path across the ray
   // (its depth keeps the depth completion's bias, up to 0.2 m for the last sliver, weighted
   // down in the fit), and the prediction within 0.06 m at 1 s.
   EXPECT_LT(with_view.max_lateral_error_while_cut, 0.01);
@@ -289,6 +294,145 @@ TEST(TrackerView, BadViewIsRefusedAndLeavesTheStateUnchanged) {
   EXPECT_NE(s.message().find("el_min < el_max"), std::string::npos) << s.message();
   EXPECT_EQ(tracker.tracks().size(), tracks);
   EXPECT_EQ(tracker.tracks()[0].detections, 1);
+}
+
+// Occlusion by a static surface nearer than the object: a box face (the plane x = 3 m over
+// y in [0.2, 2] m, z in [-1, 1] m) in front of a sphere coming out from behind it.
+struct Occluder {
+  double x = 3.0, y_lo = 0.2, y_hi = 2.0, z_lo = -1.0, z_hi = 1.0;
+  // The face sampled every 3 cm (the static points of a frame).
+  Points Surface() const {
+    Points out;
+    for (double y = y_lo; y <= y_hi + 1e-9; y += 0.03) {
+      for (double z = z_lo; z <= z_hi + 1e-9; z += 0.03)
+        out.emplace_back(static_cast<float>(x), static_cast<float>(y), static_cast<float>(z));
+    }
+    return out;
+  }
+  // The points the face hides from a camera at the origin.
+  Points Visible(const Points& points) const {
+    Points out;
+    for (const Eigen::Vector3f& q : points) {
+      const double s = x / q.x();  // where the ray to q crosses the face's plane
+      const bool hidden = q.x() > x && q.y() * s >= y_lo && q.y() * s <= y_hi && q.z() * s >= z_lo && q.z() * s <= z_hi;
+      if (!hidden) out.push_back(q);
+    }
+    return out;
+  }
+};
+
+// A sphere (r 0.4 m, 5 m away) comes out from behind the face towards -y at 2 m/s. Its
+// visible part grows from the leading edge, so the mean of its points lags the sphere; beside
+// the nearer face the cluster is cut on that side, and the track's velocity comes from the
+// leading edge.
+struct EmergenceResult {
+  // Of the confirmed track while the sphere comes out, across the view (y; along the ray the
+  // center keeps the depth completion's bias, which grows with the visible part) [m/s].
+  double max_velocity_error = 0.0;
+  int cut_frames = 0;       // frames any detection was cut on the face's side (+Y)
+  int emerging_frames = 0;  // frames with a confirmed track while partly hidden
+  int emerging_cut = 0;     // of those, the frames its one detection was cut on the face's side
+  Eigen::Vector3d half_size = Eigen::Vector3d::Zero();  // the track's at the end
+  double min_size_margin =
+      std::numeric_limits<double>::infinity();  // track half size minus the cut detection's half extent
+};
+
+EmergenceResult Emerge(const SensorView& view_in, bool give_static_points) {
+  const Occluder box;
+  const Points surface = box.Surface();
+  SensorView view = view_in;
+  view.static_points_W = give_static_points ? &surface : nullptr;
+  const double r = 0.4;
+  const Eigen::Vector3d p0(5.0, 1.1, 0.0);
+  const Eigen::Vector3d v(0.0, -2.0, 0.0);
+  Tracker tracker;
+  EmergenceResult res;
+  for (int k = 0; k < 30; ++k) {
+    const double t = k * kDt;
+    const Eigen::Vector3d c = p0 + v * t;
+    const Points all = SeenSphere(c, r, view);
+    const Points seen = box.Visible(all);
+    EXPECT_TRUE(tracker.Update(t, seen, &kOrigin, &view).ok());
+    const bool cut =
+        tracker.detections().size() == 1 && (tracker.detections()[0].borders & ViewBorderTest::kPlusY) != 0;
+    res.cut_frames += cut ? 1 : 0;
+    if (tracker.ConfirmedTracks().size() == 1 && seen.size() < all.size()) {
+      ++res.emerging_frames;
+      res.emerging_cut += cut ? 1 : 0;
+      EXPECT_EQ(tracker.detections().size(), 1u);
+      if (tracker.detections().size() != 1) continue;
+      res.max_velocity_error = std::max(res.max_velocity_error, std::abs(tracker.ConfirmedTracks()[0].v_W.y() - v.y()));
+      const Detection& d = tracker.detections()[0];
+      res.min_size_margin = std::min(res.min_size_margin,
+                                     (tracker.ConfirmedTracks()[0].box.half_size - 0.5 * (d.hi_W - d.lo_W)).minCoeff());
+    }
+  }
+  if (!tracker.ConfirmedTracks().empty()) res.half_size = tracker.ConfirmedTracks()[0].box.half_size;
+  return res;
+}
+
+TEST(TrackerView, AnObjectComingOutFromBehindABoxHasItsVelocityFromItsLeadingEdge) {
+  // The camera's pinhole view and a Mid-360's spherical one (the cluster's own view frame).
+  for (const FieldOfView& fov :
+       {FieldOfView::Pinhole(87.0 * kDeg, 58.0 * kDeg), FieldOfView::Spherical(-7.0 * kDeg, 52.0 * kDeg)}) {
+    SCOPED_TRACE(fov.kind == FieldOfView::Kind::kPinhole ? "pinhole" : "spherical");
+    SensorView view = Camera();
+    view.fov = fov;
+    const EmergenceResult with = Emerge(view, true);
+    const EmergenceResult without = Emerge(view, false);
+    ASSERT_GE(with.emerging_frames, 5);
+    EXPECT_EQ(with.emerging_cut, with.emerging_frames);
+    EXPECT_EQ(without.cut_frames, 0);
+    // From the edge: within 0.15 m/s from its confirmation on; the mean of the points lags by
+    // about half the speed (the visible part grows at the sphere's own speed).
+    EXPECT_LT(with.max_velocity_error, 0.15);
+    EXPECT_GT(without.max_velocity_error, 0.8);
+    // The size: never less than what is seen, cut or not (a cut view leaves the smoothed
+    // size alone), and the whole sphere's across the ray once it is out.
+    EXPECT_GE(with.min_size_margin, -1e-9);
+    EXPECT_GT(with.half_size.y(), 0.35);
+  }
+}
+
+TEST(TrackerView, ASurfaceBehindTheObjectOrFarBesideItDoesNotCutIt) {
+  const SensorView camera = Camera();
+  const double r = 0.4;
+  const Eigen::Vector3d c(5.0, 0.0, 0.0);
+  // A wall 1 m behind the sphere, all around it in the image: farther, so no occluder.
+  Points wall;
+  for (double y = -2.0; y <= 2.0; y += 0.03) {
+    for (double z = -1.0; z <= 1.0; z += 0.03) wall.emplace_back(6.4F, static_cast<float>(y), static_cast<float>(z));
+  }
+  // A nearer post about 14 degrees to the side: beyond the margin.
+  Points post;
+  for (double z = -1.0; z <= 1.0; z += 0.03)
+    post.emplace_back(3.0F, static_cast<float>(3.0 * std::tan(10.0 * kDeg) + 0.2), static_cast<float>(z));
+  for (const Points* statics : {&wall, &post}) {
+    SensorView view = camera;
+    view.static_points_W = statics;
+    Tracker tracker;
+    ASSERT_TRUE(tracker.Update(0.0, SeenSphere(c, r, view), &kOrigin, &view).ok());
+    ASSERT_EQ(tracker.detections().size(), 1u);
+    EXPECT_EQ(tracker.detections()[0].borders, 0u);
+  }
+  // The same post just beside the sphere's edge cuts it on that side (+Y: left).
+  Points near_post;
+  const double edge_y =
+      3.0 * (r / std::sqrt(25.0 - r * r)) + 0.02;  // just past the sphere's limb as seen from the origin
+  for (double z = -1.0; z <= 1.0; z += 0.03)
+    near_post.emplace_back(3.0F, static_cast<float>(edge_y), static_cast<float>(z));
+  SensorView view = camera;
+  view.static_points_W = &near_post;
+  Tracker tracker;
+  ASSERT_TRUE(tracker.Update(0.0, SeenSphere(c, r, view), &kOrigin, &view).ok());
+  ASSERT_EQ(tracker.detections().size(), 1u);
+  EXPECT_EQ(tracker.detections()[0].borders, unsigned{ViewBorderTest::kPlusY});
+  // Off: no cut.
+  TrackerOptions off;
+  off.occlusion_margin_deg = 0.0;
+  Tracker blind(off);
+  ASSERT_TRUE(blind.Update(0.0, SeenSphere(c, r, view), &kOrigin, &view).ok());
+  EXPECT_EQ(blind.detections()[0].borders, 0u);
 }
 
 }  // namespace

@@ -23,14 +23,19 @@
 // depth plus the cluster's lateral half width (capped by max_depth_completion_m) along d,
 // at the mean lateral position; half sizes are then measured from that center. For a sphere
 // this recovers the true center.
+// Cut clusters (given the sensor's view): a cluster cut by the border of the view, or beside
+// which a static point of the frame lies nearer (an object coming out from behind a box), is
+// completed along the cut axes of its own view frame from the visible edge opposite the cut
+// and the track's size, placed again at every fit from the size then (so a growing size leaves
+// the velocity to the edge's motion); every detection's extent raises the track's size to it.
 // A measurement farther than maneuver_threshold_m from the prediction (a reversal, a bounce)
 // restarts the fit from it (and maneuver_keep older centers), so a turn is forgotten in a
 // few frames; a track with a single sample has no velocity yet and is never restarted. The
 // distance is sqrt(e^T W e) with W the sample's weight matrix: a cut cluster (weight
 // truncated_weight on the axes it cannot tell, on all three when it was not completed)
 // needs a jump of maneuver_threshold_m / sqrt(truncated_weight) along those axes.
-// Cost per frame: O(n log n) clustering for n points, O((T + D)^3) assignment for T tracks
-// and D detections, O(window) fitting per track.
+// Cost per frame: O(n log n) clustering for n points, O(s x D) occlusion tests for s static
+// points, O((T + D)^3) assignment for T tracks and D detections, O(window) fitting per track.
 #pragma once
 
 #include <cstdint>
@@ -70,7 +75,10 @@ struct TrackerOptions {
   double max_depth_completion_m = 0.5;    // cap of the assumed hidden depth; our choice (a person, a ball)
   double truncation_margin_deg = 1.0;     // a cluster this close to the view's border is cut by it; our choice (2 depth pixels)
   double truncated_weight = 0.05;         // fit weight of a cut cluster's center; our choice
-  int min_full_views = 3;                 // uncut detections before a cut one's center is completed from the track's size; our choice
+  int min_full_views = 0;                 // uncut views before cut ones are completed; ours, measured (docs/track.md)
+  double occlusion_margin_deg =
+      1.0;  // a nearer static point this close beside a cluster cuts it; 0: off; ours (docs/track.md)
+  double occlusion_depth_m = 0.2;  // ... lying this much nearer than the cluster; ours (docs/track.md)
 
   template <class Self, class V>
   static void VisitFields(Self& s, V& v) {
@@ -99,9 +107,15 @@ struct TrackerOptions {
     v("max_depth_completion_m", s.max_depth_completion_m, "m", "cap of the hidden depth assumed by depth completion");
     v("truncation_margin_deg", s.truncation_margin_deg, "deg",
       "with the sensor's view given, a cluster with a point this close to its border is cut by it");
-    v("truncated_weight", s.truncated_weight, "-", "fit weight of the center of a cluster cut by the view's border (1: as any other)");
+    v("truncated_weight", s.truncated_weight, "-",
+      "fit weight of a cut cluster's center along the axes it cannot tell (1: as any other)");
     v("min_full_views", s.min_full_views, "-",
-      "uncut detections of a track before the center of a cut one is completed from the track's size (pinhole views)");
+      "uncut detections of a track before the center of a cut one is completed from the track's size");
+    v("occlusion_margin_deg", s.occlusion_margin_deg, "deg",
+      "with the frame's static points given, a nearer static point this close beside a cluster cuts it on that side; 0 "
+      "disables");
+    v("occlusion_depth_m", s.occlusion_depth_m, "m",
+      "such a static point lies at least this much nearer than the cluster's nearest point");
   }
   Status Validate() const;
 };
@@ -110,9 +124,14 @@ struct TrackerOptions {
 struct Detection {
   Cuboid box;
   int points = 0;
-  unsigned borders = 0;    // the borders of the sensor's view it is cut by (ViewBorderTest::Border bits)
-  Eigen::Vector3d lo_S = Eigen::Vector3d::Zero(), hi_S = Eigen::Vector3d::Zero();  // extent of its points in the sensor frame (with a view)
-  // Cut by the border of the view: its center and size are biased towards the visible part.
+  unsigned borders = 0;  // the sides it is cut on, in its view frame V (ViewBorderTest bits +-Y, +-Z, kBehind)
+  // Its view frame V (with a view): x along the ray from the sensor to its center, z the
+  // sensor's up made square to x; and the extent of its points in V.
+  Eigen::Matrix3d R_WV = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d lo_V = Eigen::Vector3d::Zero(), hi_V = Eigen::Vector3d::Zero();
+  Eigen::Vector3d lo_W = Eigen::Vector3d::Zero(), hi_W = Eigen::Vector3d::Zero();  // extent of its points in W
+  // Cut (by the border of the view or a nearer static surface): its center and size are
+  // biased towards the visible part.
   bool truncated() const { return borders != 0; }
 };
 
@@ -120,6 +139,9 @@ struct Detection {
 struct SensorView {
   Pose T_WS;
   FieldOfView fov;
+  // The frame's static points in W (optional): a nearer static surface beside a cluster cuts it
+  // as the view's border does (an object coming out from behind a box).
+  const std::vector<Eigen::Vector3f>* static_points_W = nullptr;
 };
 
 struct TrackerStats {
@@ -142,9 +164,10 @@ class Tracker {
   // it, and the state is left as it was. Tracks unseen for more than max_coast_s are removed
   // first, then the frame is associated.
   // sensor_origin_W, if given, enables depth completion. view, if given, tells clusters cut by
-  // the border of the sensor's view (an object half out of the image): their centers are
-  // biased towards the visible part, so they count in the fit with truncated_weight only,
-  // and they leave the track's size as it was.
+  // the border of the sensor's view (an object half out of the image) or, with its static
+  // points, by a nearer static surface beside them: their centers are completed from the
+  // track's size along the cut axes and weighted down along the others, and they leave the
+  // track's smoothed size as it was.
   Status Update(double t_s, const std::vector<Eigen::Vector3f>& dynamic_points_W,
                 const Eigen::Vector3d* sensor_origin_W = nullptr, const SensorView* view = nullptr);
 
@@ -169,6 +192,9 @@ class Tracker {
 
  private:
   void Cluster(const std::vector<Eigen::Vector3f>& points, const Eigen::Vector3d* sensor_origin_W, const SensorView* view);
+  struct ClusterView;  // a cluster as the view saw it (tracker.cpp)
+  void ViewClusters(const std::vector<Eigen::Vector3f>& points, const std::vector<Eigen::Vector3d>& center,
+                    const std::vector<int>& count, const SensorView& view, std::vector<ClusterView>& cv);
   template <class Pred>
   void RemoveTracks(Pred&& remove);
   // A detection's fit weight before completion: the identity, times truncated_weight if cut.
@@ -181,6 +207,31 @@ class Tracker {
   std::vector<std::deque<Eigen::Matrix3d>> axis_weights_;                  // fit weight matrices, parallel to histories_
   std::vector<int> full_views_;                                            // uncut detections of each track
   std::vector<int> still_samples_;  // detections left that a reacquired track is published without a velocity
+  // Where a cut sample's center comes from: its visible edges in its view frame V and the
+  // track's size at fit time.
+  struct Anchor {
+    bool active = false;
+    Eigen::Matrix3d R_WV = Eigen::Matrix3d::Identity();
+    Eigen::Vector3d o_W = Eigen::Vector3d::Zero();
+    Eigen::Vector3d c_V = Eigen::Vector3d::Zero();  // the detection's own center
+    Eigen::Vector3d lo_V = Eigen::Vector3d::Zero(), hi_V = Eigen::Vector3d::Zero();
+    unsigned borders = 0;
+  };
+  // A detection as a sample of a track's history.
+  struct Sample {
+    Eigen::Vector3d center = Eigen::Vector3d::Zero();
+    Eigen::Matrix3d weight = Eigen::Matrix3d::Identity();
+    Anchor anchor;
+  };
+  static Eigen::Vector3d AnchoredCenter(const Anchor& a, const Eigen::Vector3d& half_size_W);
+  // `complete`: a cut detection is placed from half_size_W (else only weighted down).
+  Sample TakeSample(const Detection& d, const SensorView* view, const Eigen::Vector3d& half_size_W,
+                    bool complete) const;
+  std::vector<std::deque<Anchor>> anchors_;  // parallel to histories_
+  struct OcclusionScratch {                  // the static points relative to the sensor, per frame
+    std::vector<float> dx, dy, dz, r2;
+    std::vector<std::uint8_t> mask;
+  } occ_;
   std::vector<Detection> detections_;
   std::uint32_t next_id_ = 1;
   double last_t_s_ = -1e300;
