@@ -29,7 +29,7 @@ SensorView Camera() {
 }
 
 // The half of a sphere of radius r at c (in W) that faces the camera, sampled every ~3 cm,
-// keeping the points inside a pinhole camera's field of view only.
+// keeping the points inside the view only (a pinhole's image, a spherical view's elevations).
 Points SeenSphere(const Eigen::Vector3d& c, double r, const SensorView& view) {
   const Eigen::Vector3d d = (c - view.T_WS.p).normalized();
   const Eigen::Vector3d e1 = d.unitOrthogonal();
@@ -47,8 +47,10 @@ Points SeenSphere(const Eigen::Vector3d& c, double r, const SensorView& view) {
       const Eigen::Vector3d q = c + r * (-std::cos(theta) * d + std::sin(theta) * (std::cos(phi) * e1 + std::sin(phi) * e2));
       const Eigen::Vector3d s = R_SW * (q - view.T_WS.p);
       const bool pinhole = view.fov.kind == FieldOfView::Kind::kPinhole;
-      if (!pinhole || (s.x() > 0.0 && std::abs(s.y()) <= th * s.x() && std::abs(s.z()) <= tv * s.x()))
-        out.push_back(q.cast<float>());
+      const double el = std::atan2(s.z(), std::hypot(s.x(), s.y()));
+      const bool in_view = pinhole ? s.x() > 0.0 && std::abs(s.y()) <= th * s.x() && std::abs(s.z()) <= tv * s.x()
+                                   : el >= view.fov.el_min_rad && el <= view.fov.el_max_rad;
+      if (in_view) out.push_back(q.cast<float>());
     }
   }
   return out;
@@ -433,6 +435,61 @@ TEST(TrackerView, ASurfaceBehindTheObjectOrFarBesideItDoesNotCutIt) {
   Tracker blind(off);
   ASSERT_TRUE(blind.Update(0.0, SeenSphere(c, r, view), &kOrigin, &view).ok());
   EXPECT_EQ(blind.detections()[0].borders, 0u);
+}
+
+TEST(TrackerView, NonFiniteStaticPointsAreIgnored) {
+  // The frame's static points may hold what a sensor gives for no return: NaN or infinite
+  // points change nothing (a post beside the sphere cuts it with or without them).
+  const double r = 0.4;
+  const Eigen::Vector3d c(5.0, 0.0, 0.0);
+  Points post;
+  const double edge_y = 3.0 * (r / std::sqrt(25.0 - r * r)) + 0.02;
+  for (double z = -1.0; z <= 1.0; z += 0.03) post.emplace_back(3.0F, static_cast<float>(edge_y), static_cast<float>(z));
+  Points dirty = post;
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  const float inf = std::numeric_limits<float>::infinity();
+  dirty.insert(dirty.begin(),
+               {Eigen::Vector3f(nan, 0.0F, 0.0F), Eigen::Vector3f(inf, inf, inf), Eigen::Vector3f(-inf, 0.1F, 0.0F),
+                Eigen::Vector3f(2.0F, nan, 0.0F), Eigen::Vector3f(0.0F, 0.0F, 0.0F)});
+  for (const Points* statics : {&post, &dirty}) {
+    SensorView view = Camera();
+    view.static_points_W = statics;
+    Tracker tracker;
+    ASSERT_TRUE(tracker.Update(0.0, SeenSphere(c, r, view), &kOrigin, &view).ok());
+    ASSERT_EQ(tracker.detections().size(), 1u);
+    EXPECT_EQ(tracker.detections()[0].borders, unsigned{ViewBorderTest::kPlusY});
+    EXPECT_TRUE(tracker.detections()[0].box.center_W.allFinite());
+  }
+}
+
+TEST(TrackerView, ASphereSinkingBelowASphericalViewIsCompletedFromItsTop) {
+  // A Mid-360's view (-7 to 52 degrees): a sphere 5 m away sinks at 1 m/s while crossing at
+  // 2 m/s, below the lower limit of the view; its cut clusters are completed along V's -z from
+  // the visible top, so the vertical velocity stays right.
+  SensorView view;
+  view.fov = FieldOfView::Spherical(-7.0 * kDeg, 52.0 * kDeg);
+  const double r = 0.4;
+  const Eigen::Vector3d p0(5.0, -1.0, 0.0);
+  const Eigen::Vector3d v(0.0, 2.0, -1.0);
+  double max_vz_error[2] = {0.0, 0.0};
+  int cut = 0;
+  for (const bool use_view : {true, false}) {
+    Tracker tracker;
+    for (int k = 0; k < 45; ++k) {
+      const double t = k * kDt;
+      const Eigen::Vector3d c = p0 + v * t;
+      ASSERT_TRUE(tracker.Update(t, SeenSphere(c, r, view), &kOrigin, use_view ? &view : nullptr).ok());
+      if (tracker.detections().size() != 1 || tracker.ConfirmedTracks().size() != 1) continue;
+      const double el_bottom = std::atan2(c.z() - r, c.head<2>().norm());
+      if (el_bottom > view.fov.el_min_rad) continue;  // not cut yet
+      if (use_view) cut += (tracker.detections()[0].borders & ViewBorderTest::kMinusZ) != 0 ? 1 : 0;
+      double& e = max_vz_error[use_view ? 0 : 1];
+      e = std::max(e, std::abs(tracker.ConfirmedTracks()[0].v_W.z() - v.z()));
+    }
+  }
+  EXPECT_GE(cut, 10);
+  EXPECT_LT(max_vz_error[0], 0.15) << max_vz_error[1];
+  EXPECT_GT(max_vz_error[1], 0.3) << max_vz_error[0];
 }
 
 }  // namespace
