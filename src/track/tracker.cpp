@@ -363,6 +363,20 @@ void Tracker::ViewClusters(const std::vector<Eigen::Vector3f>& points, const std
   }
 }
 
+namespace {
+
+// The sides of V's axis (1: y, 2: z) a cut detection is cut on.
+struct CutSides {
+  bool plus = false, minus = false;
+  bool OneSided() const { return plus != minus; }
+};
+CutSides CutAlong(unsigned borders, int axis) {
+  return {(borders & (axis == 1 ? ViewBorderTest::kPlusY : ViewBorderTest::kPlusZ)) != 0,
+          (borders & (axis == 1 ? ViewBorderTest::kMinusY : ViewBorderTest::kMinusZ)) != 0};
+}
+
+}  // namespace
+
 Eigen::Vector3d Tracker::AnchoredCenter(const Anchor& a, const Eigen::Vector3d& half_size_W) {
   // The track's half size along V's axes: the support of the ellipsoid inscribed in its box
   // (exact for a round object at any yaw; the box's own support would grow to 1.41 r for a
@@ -370,9 +384,8 @@ Eigen::Vector3d Tracker::AnchoredCenter(const Anchor& a, const Eigen::Vector3d& 
   const Eigen::Vector3d H_V = (a.R_WV.transpose().cwiseAbs2() * half_size_W.cwiseAbs2()).cwiseSqrt();
   Eigen::Vector3d c_V = a.c_V;
   for (int axis = 1; axis <= 2; ++axis) {
-    const bool p = (a.borders & (axis == 1 ? ViewBorderTest::kPlusY : ViewBorderTest::kPlusZ)) != 0;
-    const bool m = (a.borders & (axis == 1 ? ViewBorderTest::kMinusY : ViewBorderTest::kMinusZ)) != 0;
-    if (p != m) c_V[axis] = p ? a.lo_V[axis] + H_V[axis] : a.hi_V[axis] - H_V[axis];
+    const CutSides cut = CutAlong(a.borders, axis);
+    if (cut.OneSided()) c_V[axis] = cut.plus ? a.lo_V[axis] + H_V[axis] : a.hi_V[axis] - H_V[axis];
   }
   return a.R_WV * c_V + a.o_W;
 }
@@ -390,7 +403,6 @@ Tracker::Sample Tracker::TakeSample(const Detection& d, const SensorView* view, 
   out.weight = BaseWeight(d);
   if (!d.truncated() || view == nullptr || !complete || (d.borders & ViewBorderTest::kBehind) != 0) return out;
   Anchor& a = out.anchor;
-  a.active = true;
   a.R_WV = d.R_WV;
   a.o_W = view->T_WS.p;
   a.c_V = a.R_WV.transpose() * (d.box.center_W - a.o_W);
@@ -400,9 +412,9 @@ Tracker::Sample Tracker::TakeSample(const Detection& d, const SensorView* view, 
   Eigen::Vector3d weight_V =
       Eigen::Vector3d::Constant(options_.truncated_weight);  // the depth stays as biased as it was
   for (int axis = 1; axis <= 2; ++axis) {
-    const bool p = (d.borders & (axis == 1 ? ViewBorderTest::kPlusY : ViewBorderTest::kPlusZ)) != 0;
-    const bool m = (d.borders & (axis == 1 ? ViewBorderTest::kMinusY : ViewBorderTest::kMinusZ)) != 0;
-    if (p != m || !p) weight_V[axis] = 1.0;  // completed, or not cut along it (cut on both sides: nothing to anchor on)
+    const CutSides cut = CutAlong(d.borders, axis);
+    if (cut.OneSided() || !cut.plus)
+      weight_V[axis] = 1.0;  // completed, or not cut along it (both sides: nothing to anchor on)
   }
   out.center = AnchoredCenter(a, half_size_W);
   // The information of the sample, per axis of V, turned into W.
@@ -574,7 +586,7 @@ Status Tracker::Update(double t_s, const std::vector<Eigen::Vector3f>& dynamic_p
     }
     // Cut samples placed from the size as it is now: all agree with one another.
     for (std::size_t k = 0; k + 1 < hist.size(); ++k) {
-      if (anchors[k].active) hist[k].second = AnchoredCenter(anchors[k], tr.box.half_size);
+      if (anchors[k].active()) hist[k].second = AnchoredCenter(anchors[k], tr.box.half_size);
     }
     Fit(hist, options_, tr.prediction, tr.motion, &sup, &quality);
     if (still_samples_[i] > 0) {

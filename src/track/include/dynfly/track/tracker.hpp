@@ -210,12 +210,12 @@ class Tracker {
   // Where a cut sample's center comes from: its visible edges in its view frame V and the
   // track's size at fit time.
   struct Anchor {
-    bool active = false;
     Eigen::Matrix3d R_WV = Eigen::Matrix3d::Identity();
     Eigen::Vector3d o_W = Eigen::Vector3d::Zero();
     Eigen::Vector3d c_V = Eigen::Vector3d::Zero();  // the detection's own center
     Eigen::Vector3d lo_V = Eigen::Vector3d::Zero(), hi_V = Eigen::Vector3d::Zero();
-    unsigned borders = 0;
+    unsigned borders = 0;  // the cut sides; 0: not a completed sample
+    bool active() const { return borders != 0; }
   };
   // A detection as a sample of a track's history.
   struct Sample {
