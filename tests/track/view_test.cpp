@@ -396,6 +396,18 @@ TEST(TrackerView, AnObjectComingOutFromBehindABoxHasItsVelocityFromItsLeadingEdg
   }
 }
 
+// A vertical post at (x, y), z in [-1, 1] m, sampled every 3 cm.
+Points Post(double x, double y) {
+  Points out;
+  for (double z = -1.0; z <= 1.0; z += 0.03)
+    out.emplace_back(static_cast<float>(x), static_cast<float>(y), static_cast<float>(z));
+  return out;
+}
+
+// The y of a post at x = 3 m just past the limb of a sphere of radius r at (5, 0, 0), as seen
+// from the origin: beside the sphere's left edge in the image, nearer.
+double JustPastTheLimbY(double r) { return 3.0 * (r / std::sqrt(25.0 - r * r)) + 0.02; }
+
 TEST(TrackerView, ASurfaceBehindTheObjectOrFarBesideItDoesNotCutIt) {
   const SensorView camera = Camera();
   const double r = 0.4;
@@ -406,10 +418,8 @@ TEST(TrackerView, ASurfaceBehindTheObjectOrFarBesideItDoesNotCutIt) {
     for (double z = -1.0; z <= 1.0; z += 0.03) wall.emplace_back(6.4F, static_cast<float>(y), static_cast<float>(z));
   }
   // A nearer post about 14 degrees to the side: beyond the margin.
-  Points post;
-  for (double z = -1.0; z <= 1.0; z += 0.03)
-    post.emplace_back(3.0F, static_cast<float>(3.0 * std::tan(10.0 * kDeg) + 0.2), static_cast<float>(z));
-  for (const Points* statics : {&wall, &post}) {
+  const Points post = Post(3.0, 3.0 * std::tan(10.0 * kDeg) + 0.2);
+  for (const Points* statics : {static_cast<const Points*>(&wall), &post}) {
     SensorView view = camera;
     view.static_points_W = statics;
     Tracker tracker;
@@ -418,11 +428,7 @@ TEST(TrackerView, ASurfaceBehindTheObjectOrFarBesideItDoesNotCutIt) {
     EXPECT_EQ(tracker.detections()[0].borders, 0u);
   }
   // The same post just beside the sphere's edge cuts it on that side (+Y: left).
-  Points near_post;
-  const double edge_y =
-      3.0 * (r / std::sqrt(25.0 - r * r)) + 0.02;  // just past the sphere's limb as seen from the origin
-  for (double z = -1.0; z <= 1.0; z += 0.03)
-    near_post.emplace_back(3.0F, static_cast<float>(edge_y), static_cast<float>(z));
+  const Points near_post = Post(3.0, JustPastTheLimbY(r));
   SensorView view = camera;
   view.static_points_W = &near_post;
   Tracker tracker;
@@ -442,16 +448,14 @@ TEST(TrackerView, NonFiniteStaticPointsAreIgnored) {
   // points change nothing (a post beside the sphere cuts it with or without them).
   const double r = 0.4;
   const Eigen::Vector3d c(5.0, 0.0, 0.0);
-  Points post;
-  const double edge_y = 3.0 * (r / std::sqrt(25.0 - r * r)) + 0.02;
-  for (double z = -1.0; z <= 1.0; z += 0.03) post.emplace_back(3.0F, static_cast<float>(edge_y), static_cast<float>(z));
+  const Points post = Post(3.0, JustPastTheLimbY(r));
   Points dirty = post;
   const float nan = std::numeric_limits<float>::quiet_NaN();
   const float inf = std::numeric_limits<float>::infinity();
   dirty.insert(dirty.begin(),
                {Eigen::Vector3f(nan, 0.0F, 0.0F), Eigen::Vector3f(inf, inf, inf), Eigen::Vector3f(-inf, 0.1F, 0.0F),
                 Eigen::Vector3f(2.0F, nan, 0.0F), Eigen::Vector3f(0.0F, 0.0F, 0.0F)});
-  for (const Points* statics : {&post, &dirty}) {
+  for (const Points* statics : {&post, static_cast<const Points*>(&dirty)}) {
     SensorView view = Camera();
     view.static_points_W = statics;
     Tracker tracker;
