@@ -22,6 +22,7 @@ Status TrackerOptions::Validate() const {
                            check::Positive("free_fall_tolerance_mps2", free_fall_tolerance_mps2),
                            check::NonNegative("min_free_fall_span_s", min_free_fall_span_s),
                            check::NonNegative("free_fall_prior_vz_mps", free_fall_prior_vz_mps),
+                           check::NonNegative("level_prior_s2", level_prior_s2),
                            check::Positive("maneuver_threshold_m", maneuver_threshold_m),
                            check::InRange("size_smoothing", size_smoothing, 0.0, 1.0),
                            check::NonNegative("max_depth_completion_m", max_depth_completion_m),
@@ -117,8 +118,16 @@ void Tracker::Fit(const std::deque<std::pair<double, Eigen::Vector3d>>& history,
   } else if (n >= options.free_fall_prior_samples && options.free_fall_prior_vz_mps > 0.0) {
     free_fall = std::abs(theta[5]) >= options.free_fall_prior_vz_mps;
   }
-  // In free fall z = a + b tau - g/2 tau^2: (a, b) fit y + (0, 0, g/2 tau^2).
-  const Eigen::Matrix<double, 6, 1> sol = free_fall ? Eigen::Matrix<double, 6, 1>(ldlt.solve(rhs_fall)) : theta;
+  // In free fall z = a + b tau - g/2 tau^2: (a, b) fit y + (0, 0, g/2 tau^2). At constant
+  // velocity the vertical speed has the level-motion ridge (the free-fall decision above used
+  // the fit without it, so a thrown ball is still told from its speed).
+  Eigen::Matrix<double, 6, 1> sol = theta;
+  if (free_fall) {
+    sol = ldlt.solve(rhs_fall);
+  } else if (options.level_prior_s2 > 0.0) {
+    M(5, 5) += options.level_prior_s2;
+    sol = M.ldlt().solve(rhs);
+  }
   prediction.coeffs[0] = sol.head<3>();
   prediction.coeffs[1] = sol.tail<3>();
   prediction.coeffs[2] = free_fall ? Eigen::Vector3d(0.0, 0.0, -half_g) : Eigen::Vector3d::Zero();

@@ -82,6 +82,14 @@ struct FrameResult {
   std::size_t tracks = 0;
 };
 
+// Without the level-motion prior: for the tests of the fit's exactness on motion with a
+// vertical component (the prior deliberately shrinks a short history's vertical speed).
+TrackerOptions Unbiased() {
+  TrackerOptions o;
+  o.level_prior_s2 = 0.0;
+  return o;
+}
+
 std::vector<FrameResult> RunSingle(const Motion& truth, int frames, std::uint64_t seed, double sigma_m = 0.0,
                                    const TrackerOptions& options = {}) {
   Tracker tracker(options);
@@ -241,7 +249,7 @@ TEST(TrackerCuboid, EmptyFrameAndSparseNoiseGiveNoDetection) {
 TEST(TrackerPrediction, NoiselessConstantVelocityIsRecoveredExactly) {
   const Eigen::Vector3d p0(-1.0, 0.5, 1.2), v(1.5, -0.75, 0.3);
   const Motion truth = Ballistic(p0, v, Eigen::Vector3d::Zero());
-  const std::vector<FrameResult> run = RunSingle(truth, 20, 1);
+  const std::vector<FrameResult> run = RunSingle(truth, 20, 1, 0.0, Unbiased());
   for (std::size_t k = 0; k < run.size(); ++k) {
     SCOPED_TRACE("frame " + std::to_string(k));
     ASSERT_EQ(run[k].confirmed.size(), k >= 2 ? 1u : 0u);
@@ -300,7 +308,7 @@ TEST(TrackerPrediction, NoisyPredictionErrorIsBounded) {
   for (const Case& c : cases) {
     for (std::uint64_t seed = 10; seed < 14; ++seed) {
       SCOPED_TRACE(std::string(c.name) + " seed " + std::to_string(seed));
-      const std::vector<FrameResult> run = RunSingle(c.truth, c.frames, seed, 0.02);
+      const std::vector<FrameResult> run = RunSingle(c.truth, c.frames, seed, 0.02, Unbiased());
       double worst = 0.0;
       for (std::size_t k = 15; k < run.size(); ++k) {
         ASSERT_EQ(run[k].confirmed.size(), 1u) << "frame " << k;
@@ -330,7 +338,10 @@ TEST(TrackerPrediction, FreeFallClassificationBothWays) {
   };
   for (const Case& c : cases) {
     SCOPED_TRACE(c.name);
-    const std::vector<FrameResult> run = RunSingle(c.truth, 30, 3);
+    // Free fall is told with the level prior on; constant vertical speeds are fitted without it
+    // (with it, a climber's lagging prediction can restart the fit into the vertical-speed
+    // free-fall prior in its first frames).
+    const std::vector<FrameResult> run = RunSingle(c.truth, 30, 3, 0.0, c.free_fall ? TrackerOptions{} : Unbiased());
     for (std::size_t k = 9; k < run.size(); ++k) {
       ASSERT_EQ(run[k].confirmed.size(), 1u) << "frame " << k;
       // Not free fall is constant velocity, or unknown on the frame a maneuver restart leaves a
@@ -385,7 +396,7 @@ TEST(TrackerFit, LinesAreRecoveredExactlyFromIrregularSamples) {
     }
     PolynomialTrajectory p;
     MotionClass m;
-    Tracker::Fit(h, TrackerOptions{}, p, m);
+    Tracker::Fit(h, Unbiased(), p, m);
     SCOPED_TRACE("n " + std::to_string(n));
     EXPECT_EQ(m, MotionClass::kConstantVelocity);
     EXPECT_DOUBLE_EQ(p.t0_s, h.back().first);
@@ -396,9 +407,10 @@ TEST(TrackerFit, LinesAreRecoveredExactlyFromIrregularSamples) {
 }
 
 // Independent oracle for the fits: the weighted least-squares line y = a + b tau minimizing
-// sum_k w_k (y_k - a - b tau_k)^2, in closed form (weighted means, then slope = Sxy / Sxx).
+// sum_k w_k (y_k - a - b tau_k)^2 + ridge b^2, in closed form (weighted means, then slope =
+// Sxy / (Sxx + ridge)).
 std::pair<double, double> WeightedLine(const std::vector<double>& tau, const std::vector<double>& y,
-                                       const std::vector<double>& w) {
+                                       const std::vector<double>& w, double ridge = 0.0) {
   double sw = 0.0, tm = 0.0, ym = 0.0;
   for (std::size_t k = 0; k < tau.size(); ++k) {
     sw += w[k];
@@ -412,7 +424,7 @@ std::pair<double, double> WeightedLine(const std::vector<double>& tau, const std
     sxx += w[k] * (tau[k] - tm) * (tau[k] - tm);
     sxy += w[k] * (tau[k] - tm) * (y[k] - ym);
   }
-  const double slope = sxy / sxx;
+  const double slope = sxy / (sxx + ridge);
   return {ym - slope * tm, slope};  // value at tau = 0 and slope
 }
 
@@ -451,7 +463,8 @@ void ExpectFitMatchesOracle(const History& h, const TrackerOptions& o, const std
     for (std::size_t k = 0; k < h.size(); ++k) {
       y.push_back(h[k].second[axis] + (quadratic ? 0.5 * kGravityMps2 * tau[k] * tau[k] : 0.0));
     }
-    const auto [a, b] = WeightedLine(tau, y, w);
+    // At constant velocity the vertical slope has the level-motion ridge.
+    const auto [a, b] = WeightedLine(tau, y, w, !free_fall && axis == 2 ? o.level_prior_s2 : 0.0);
     EXPECT_NEAR(p.coeffs[0][axis], a, 1e-9) << "axis " << axis;
     EXPECT_NEAR(p.coeffs[1][axis], b, 1e-9) << "axis " << axis;
     EXPECT_EQ(p.coeffs[2][axis], quadratic ? -0.5 * kGravityMps2 : 0.0) << "axis " << axis;
@@ -477,8 +490,11 @@ TEST(TrackerFit, ConstantVelocityIsTheWeightedLeastSquaresLine) {
   equal.fit_time_constant_s = 0.0;
   TrackerOptions slow;
   slow.fit_time_constant_s = 2.0;
-  for (const TrackerOptions& o : {TrackerOptions{}, equal, slow}) {
-    SCOPED_TRACE("fit_time_constant_s " + std::to_string(o.fit_time_constant_s));
+  TrackerOptions strong;
+  strong.level_prior_s2 = 3.0;
+  for (const TrackerOptions& o : {TrackerOptions{}, equal, slow, Unbiased(), strong}) {
+    SCOPED_TRACE("fit_time_constant_s " + std::to_string(o.fit_time_constant_s) + ", level_prior_s2 " +
+                 std::to_string(o.level_prior_s2));
     ExpectFitMatchesOracle(h, o, nullptr, false);
     ExpectFitMatchesOracle(h, o, &support, false);
   }
@@ -489,6 +505,23 @@ TEST(TrackerFit, ConstantVelocityIsTheWeightedLeastSquaresLine) {
   Tracker::Fit(h, TrackerOptions{}, with, m, &short_support);
   Tracker::Fit(h, TrackerOptions{}, without, m, nullptr);
   EXPECT_LT((with.coeffs[1] - without.coeffs[1]).norm(), 1e-12);
+}
+
+// Right after a restart, two centers 1/30 s apart, the first 0.17 m too high (a partly seen
+// sphere): without the prior the track would sink at 5 m/s; with it, it stays level, and its
+// horizontal speed is untouched.
+TEST(TrackerFit, TheLevelPriorKeepsTwoSamplesFromGivingAVerticalSpeed) {
+  const History h{{1.0, Eigen::Vector3d(15.0, 3.3, 2.17)}, {1.0 + kDt, Eigen::Vector3d(15.0, 3.1, 2.0)}};
+  PolynomialTrajectory raw, level;
+  MotionClass m;
+  Tracker::Fit(h, Unbiased(), raw, m);
+  ASSERT_EQ(m, MotionClass::kConstantVelocity);
+  EXPECT_NEAR(raw.coeffs[1].z(), -0.17 / kDt, 1e-6);
+  Tracker::Fit(h, TrackerOptions{}, level, m);
+  ASSERT_EQ(m, MotionClass::kConstantVelocity);
+  EXPECT_LT(std::abs(level.coeffs[1].z()), 0.01 * std::abs(raw.coeffs[1].z()));
+  EXPECT_NEAR(level.coeffs[1].y(), -0.2 / kDt, 1e-6);
+  EXPECT_NEAR(level.coeffs[1].x(), 0.0, 1e-9);
 }
 
 TEST(TrackerFit, RecencyWeightsFavourRecentSamples) {
@@ -1117,7 +1150,7 @@ TEST(TrackerDepthCompletion, MovingSphereIsPredictedFromItsCompletedCenters) {
   // true path, so the constant-velocity prediction is exact.
   const Eigen::Vector3d o(0.0, 0.0, 1.0);
   const Motion truth = Ballistic({4.0, -2.0, 1.5}, {0.0, 1.5, 0.2}, Eigen::Vector3d::Zero());
-  Tracker tracker;
+  Tracker tracker(Unbiased());
   for (int k = 0; k < 40; ++k) {
     const double t = k * kDt;
     ASSERT_TRUE(tracker.Update(t, VisibleHemisphere(o, truth(t), 0.25), &o).ok());

@@ -477,8 +477,10 @@ TEST(TrackerView, ASphereSinkingBelowASphericalViewIsCompletedFromItsTop) {
   const Eigen::Vector3d v(0.0, 2.0, -1.0);
   double max_vz_error[2] = {0.0, 0.0};
   int cut = 0;
+  TrackerOptions unbiased;  // the vertical speed itself is what is checked: no level prior
+  unbiased.level_prior_s2 = 0.0;
   for (const bool use_view : {true, false}) {
-    Tracker tracker;
+    Tracker tracker(unbiased);
     for (int k = 0; k < 45; ++k) {
       const double t = k * kDt;
       const Eigen::Vector3d c = p0 + v * t;

@@ -17,6 +17,14 @@
 //   after a release or a restart) the vertical speed decides instead: a track rising or
 //   falling at free_fall_prior_vz_mps or faster is taken as in free fall (people, cars and
 //   reciprocating objects move level; a thrown ball rises at several m/s).
+//   A constant-velocity fit is pulled to level motion by a ridge term level_prior_s2 on its
+//   vertical speed: the speed is shrunk by S / (S + level_prior_s2), S = sum of
+//   w_k (tau_k - mean tau)^2 over its samples (at 30 Hz about 0.0005 s^2 for two samples,
+//   0.05 s^2 for 0.3 s and 2.6 s^2 for 2 s of history: at 0.3 a vertical speed counts after
+//   about a second). Right after a birth or a restart, two partly seen centers 1/30 s apart
+//   would otherwise give an object moving level a vertical speed of several m/s. The cost:
+//   an object climbing or sinking at constant speed is predicted too level for its first
+//   second (the free-fall decision uses the fit without the ridge).
 // Depth completion (when the caller gives the sensor origin): a sensor sees only the near side
 // of an object, so the mean of its points sits in front of its center (by r/2 for a sphere).
 // With view direction d from the origin to the cluster, the center is placed at the nearest
@@ -68,6 +76,7 @@ struct TrackerOptions {
   double min_free_fall_span_s = 0.2;      // the quadratic test needs this much history; our choice
   double free_fall_prior_vz_mps = 2.0;    // shorter history: |v_z| at least this is free fall (0: off); our choice
   int free_fall_prior_samples = 3;        // samples the vertical-speed prior needs; our choice
+  double level_prior_s2 = 0.3;            // ridge pulling a constant-velocity vz to 0; ours (docs/track.md)
   double maneuver_threshold_m = 0.35;     // innovation that restarts the fit; our choice
   int maneuver_keep = 0;                  // older centers kept when the fit restarts (0: only the new one)
   double size_smoothing = 0.3;            // weight of a new size in the running size; our choice
@@ -100,6 +109,9 @@ struct TrackerOptions {
     v("free_fall_prior_vz_mps", s.free_fall_prior_vz_mps, "m/s",
       "on a shorter history, a track rising or falling at least this fast is in free fall; 0 disables");
     v("free_fall_prior_samples", s.free_fall_prior_samples, "-", "samples the vertical-speed prior needs");
+    v("level_prior_s2", s.level_prior_s2, "s^2",
+      "ridge weight of level motion in a constant-velocity fit: its vertical speed is shrunk by S / (S + this), S the "
+      "fit's weighted spread of sample times sum w (tau - mean tau)^2; 0 disables");
     v("maneuver_threshold_m", s.maneuver_threshold_m, "m", "innovation that restarts the fit");
     v("maneuver_keep", s.maneuver_keep, "-", "older centers kept when the fit restarts");
     v("size_smoothing", s.size_smoothing, "-", "weight of a new measurement in the running size");
