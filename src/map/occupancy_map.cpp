@@ -197,6 +197,7 @@ Status MapOptions::Validate() const {
                            check::InRange("p_min", p_min, 0.0001, 0.5), check::InRange("p_max", p_max, 0.5, 0.9999),
                            check::NonNegative("inflation_radius_m", inflation_radius_m),
                            check::NonNegative("speed_inflation_s", speed_inflation_s), check::NonNegative("horizon_s", horizon_s),
+                           check::NonNegative("unseen_trail_s", unseen_trail_s), check::NonNegative("unseen_after_s", unseen_after_s),
                            check::Finite("window_size_m", window_size_m)});
   if (!s.ok()) return s;
   if (!(window_size_m.array() >= 2.0 * resolution_m).all()) {
@@ -765,12 +766,14 @@ void OccupancyMap::MarkColumn(int x, int y, int z0, int z1) {
 }
 
 void OccupancyMap::MarkSweep(const TrackedObstacle& track, double t_now_s) {
-  const double H = options_.horizon_s;
+  // An unseen track's sweep starts `trail` before now.
+  const double trail = t_now_s - track.last_seen_s > options_.unseen_after_s ? options_.unseen_trail_s : 0.0;
+  const double H = options_.horizon_s + trail;
   const double res = options_.resolution_m;
   const PolynomialTrajectory& pr = track.prediction;
-  // Re-expand the prediction about t_now: c(s) = c0 + c1 s + c2 s^2, s in [0, H].
-  const Eigen::Vector3d c0 = pr.Position(t_now_s);
-  const Eigen::Vector3d c1 = pr.Velocity(t_now_s);
+  // Re-expand the prediction about its start: c(s) = c0 + c1 s + c2 s^2, s in [0, H].
+  const Eigen::Vector3d c0 = pr.Position(t_now_s - trail);
+  const Eigen::Vector3d c1 = pr.Velocity(t_now_s - trail);
   const Eigen::Vector3d c2 = pr.coeffs[2];
   const double speed = std::max(c1.norm(), (c1 + 2.0 * c2 * H).norm());  // |v| is convex in s: max at an end
   const Eigen::Vector3d h = track.box.half_size.array() + options_.inflation_radius_m + options_.speed_inflation_s * speed;

@@ -892,6 +892,7 @@ TEST(OccupancyMapDynamic, MovingObjectAsStaticPointsLeavesATrailButNotThroughThe
     track.prediction.t0_s = t;
     track.prediction.coeffs[0] = track.box.center_W;
     track.prediction.coeffs[1] = track.v_W;
+    track.last_seen_s = t;
     ASSERT_TRUE(split.UpdateDynamic({track}, t).ok());
   }
   int raw_trail = 0;
@@ -937,23 +938,25 @@ TrackedObstacle MakeTrack(std::uint32_t id, const Eigen::Vector3d& c, const Eige
   t.prediction.coeffs[0] = c;
   t.prediction.coeffs[1] = v;
   t.prediction.coeffs[2] = c2;
+  t.last_seen_s = t0_s;
   return t;
 }
 
-// The sampled sweep of a track over [t_now, t_now + H]: centers at 1001 instants and the
+// The sampled sweep of a track over [t_now - trail, t_now + H]: centers at 1001 instants and the
 // inflated half size half_size + inflation_radius_m + speed_inflation_s * max speed (|v| is
 // convex along the horizon, so its maximum is at an end; checked against the samples).
 struct SampledSweep {
   std::vector<Eigen::Vector3d> centers;
   Eigen::Vector3d h;
 };
-SampledSweep Sample(const TrackedObstacle& t, double t_now, const MapOptions& o, int samples = 1000) {
+SampledSweep Sample(const TrackedObstacle& t, double t_now, const MapOptions& o, double trail = 0.0, int samples = 1000) {
   SampledSweep s;
-  const double H = o.horizon_s;
-  const double vmax = std::max(t.prediction.Velocity(t_now).norm(), t.prediction.Velocity(t_now + H).norm());
+  const double t_start = t_now - trail;
+  const double H = o.horizon_s + trail;
+  const double vmax = std::max(t.prediction.Velocity(t_start).norm(), t.prediction.Velocity(t_start + H).norm());
   s.h = t.box.half_size + Eigen::Vector3d::Constant(o.inflation_radius_m + o.speed_inflation_s * vmax);
   for (int i = 0; i <= samples; ++i) {
-    const double ti = t_now + H * i / samples;
+    const double ti = t_start + H * i / samples;
     EXPECT_LE(t.prediction.Velocity(ti).norm(), vmax + 1e-9);
     s.centers.push_back(t.prediction.Position(ti));
   }
@@ -1063,8 +1066,10 @@ TrackedObstacle RandomTrack(std::mt19937_64& rng, Motion motion, std::uint32_t i
 }
 
 // One track at a time on the same map (so stale marks of the previous update would show as
-// far cells), then all tracks together, then both ways of clearing.
-void CheckRandomSweeps(Motion motion, std::uint64_t seed, int tracks) {
+// far cells), then all tracks together, then both ways of clearing. The tracks are fitted at
+// t0 and seen at t_now, or (`unseen`) last seen at t0, 0.2 s before t_now: then their sweeps
+// start unseen_trail_s before t_now.
+void CheckRandomSweeps(Motion motion, std::uint64_t seed, int tracks, bool unseen = false) {
   MapOptions o = SmallOptions(0.1);
   o.speed_inflation_s = 0.04;  // makes an error in the speed term visible (0.04 s * 4 m/s = 1.6 cells)
   o.inflation_radius_m = 0.2;
@@ -1079,9 +1084,10 @@ void CheckRandomSweeps(Motion motion, std::uint64_t seed, int tracks) {
   int rewrites = 0;
   double max_rewrite = 0.0;
   for (int i = 0; i < tracks; ++i) {
-    const TrackedObstacle t = RandomTrack(rng, motion, static_cast<std::uint32_t>(i + 1), t0);
+    TrackedObstacle t = RandomTrack(rng, motion, static_cast<std::uint32_t>(i + 1), t0);
+    if (!unseen) t.last_seen_s = t_now;
     ASSERT_TRUE(map.UpdateDynamic({t}, t_now).ok());
-    const SampledSweep s = Sample(t, t_now, o);
+    const SampledSweep s = Sample(t, t_now, o, unseen ? o.unseen_trail_s : 0.0);
     const SweepReport r = CheckSweeps(map, {s});
     EXPECT_EQ(r.missing, 0) << "track " << i << " (c " << Str(t.prediction.coeffs[0]) << ", v " << Str(t.prediction.coeffs[1]) << ", a/2 "
                             << Str(t.prediction.coeffs[2]) << "): " << r.missing << " of " << r.required
@@ -1149,6 +1155,31 @@ TEST(OccupancyMapDynamic, SweepCoversTheApexOfAThrownTrack) {
 // runs kept for clearing are up to ~75 times the marked cells, so clearing and memory follow the
 // writes, not the marked cells (spec 30 asks for the latter).
 TEST(OccupancyMapDynamic, SweepCoversCurvedTracks) { CheckRandomSweeps(Motion::kCurved, 504, 15); }
+
+// A track unseen for 0.2 s (out of view: a reciprocating obstacle may have turned there) is
+// swept from unseen_trail_s before now, exactly; a seen one is not.
+TEST(OccupancyMapDynamic, AnUnseenTrackIsSweptOverItsTrailToo) {
+  CheckRandomSweeps(Motion::kConstantVelocity, 505, 20, true);
+  CheckRandomSweeps(Motion::kCurved, 506, 15, true);
+  MapOptions o = SmallOptions(0.1);
+  OccupancyMap map(o);
+  ASSERT_TRUE(map.SetRobotPosition(Eigen::Vector3d(0.04, 0.02, 0.03)).ok());
+  const double t_now = 20.0;
+  TrackedObstacle t = MakeTrack(1, Eigen::Vector3d(1.0, 0.0, 0.0), Eigen::Vector3d(2.0, 0.0, 0.0), Eigen::Vector3d::Zero(),
+                                Eigen::Vector3d::Constant(0.1), t_now);
+  const Eigen::Vector3d behind(-0.6, 0.0, 0.0);  // where it was 0.8 s ago: inside the 1 s trail
+  for (const double unseen : {0.0, 0.04, 0.06, 0.5}) {
+    t.last_seen_s = t_now - unseen;
+    ASSERT_TRUE(map.UpdateDynamic({t}, t_now).ok());
+    EXPECT_TRUE(map.DynamicOccupied(map.CellOf(Eigen::Vector3d(1.8, 0.0, 0.0)))) << "ahead, unseen " << unseen;
+    EXPECT_EQ(map.DynamicOccupied(map.CellOf(behind)), unseen > o.unseen_after_s) << "behind, unseen " << unseen;
+  }
+  o.unseen_trail_s = 0.0;
+  OccupancyMap off(o);
+  ASSERT_TRUE(off.SetRobotPosition(Eigen::Vector3d(0.04, 0.02, 0.03)).ok());
+  ASSERT_TRUE(off.UpdateDynamic({t}, t_now).ok());
+  EXPECT_FALSE(off.DynamicOccupied(off.CellOf(behind))) << "trail off";
+}
 
 // ---------------------------------------------------------------------------------------------
 // 6. Sliding resets exactly the slabs that leave.

@@ -26,6 +26,10 @@
 // degree <= 2 (per xy column, the time intervals in which the moving box covers it, then the
 // z range of the center over them, apex included), so a fast or curving object leaves no
 // gaps and every cell is written once per track, as runs along z.
+// A track unseen for more than unseen_after_s (out of view, or hidden) is swept from
+// unseen_trail_s before t_now as well, along its fitted motion: where it is now is a guess,
+// and an object that left the view may come back along its path (a reciprocating obstacle
+// turning out of sight). A* then keeps off the path it took.
 // Cost: proportional to the columns of the swept footprint (a memset per column run), and
 // clearing to the runs marked last time.
 #pragma once
@@ -56,6 +60,8 @@ struct MapOptions {
   double inflation_radius_m = 0.3;                            // d_rad; spec 30
   double speed_inflation_s = 0.01;                            // k of d_rad + k * speed; the paper
   double horizon_s = 1.5;                                     // prediction horizon swept by the dynamic layer (N * dt)
+  double unseen_trail_s = 1.0;                                // an unseen track is swept from this before now; ours
+  double unseen_after_s = 0.05;                               // ... once unseen this long (1.5 frames at 30 Hz); ours
   bool dedupe_end_cells = true;                               // one ray per end cell and batch (ROG-Map's input filter)
   bool simd_ray_walk = true;  // walk rays 16 at a time with AVX-512 where the CPU has it
 
@@ -74,6 +80,10 @@ struct MapOptions {
     v("inflation_radius_m", s.inflation_radius_m, "m", "static obstacles are inflated by this radius (d_rad)");
     v("speed_inflation_s", s.speed_inflation_s, "s", "dynamic cuboids are inflated by d_rad + this * speed");
     v("horizon_s", s.horizon_s, "s", "prediction horizon swept into the dynamic layer");
+    v("unseen_trail_s", s.unseen_trail_s, "s",
+      "a track unseen for more than unseen_after_s is also swept over this long before now, along its fitted motion; 0 "
+      "disables");
+    v("unseen_after_s", s.unseen_after_s, "s", "time without detection after which a track's sweep has its trail");
     v("dedupe_end_cells", s.dedupe_end_cells, "-", "cast one ray per end cell and batch (the first point in it)");
     v("simd_ray_walk", s.simd_ray_walk, "-",
       "walk rays 16 at a time with AVX-512 when the CPU has it (the same cells as the scalar walk)");
@@ -107,7 +117,8 @@ class OccupancyMap {
   Status SetRobotPosition(const Eigen::Vector3d& p_W);
   // One batch of static points seen from origin_W (which must lie in the window).
   Status InsertStaticPoints(const Eigen::Vector3d& origin_W, const std::vector<Eigen::Vector3f>& points_W);
-  // Replaces the dynamic layer with the sweep of `tracks` over [t_now_s, t_now_s + horizon_s].
+  // Replaces the dynamic layer with the sweep of `tracks` over [t_now_s, t_now_s + horizon_s]
+  // (from t_now_s - unseen_trail_s for a track last seen more than unseen_after_s before t_now_s).
   Status UpdateDynamic(const std::vector<TrackedObstacle>& tracks, double t_now_s);
   void ClearDynamic();
 
