@@ -852,6 +852,10 @@ Status OccupancyMap::UpdateDynamic(const std::vector<TrackedObstacle>& tracks, d
   for (std::size_t i = 0; i < tracks.size(); ++i) {
     const TrackedObstacle& t = tracks[i];
     const PolynomialTrajectory& p = t.prediction;
+    if (!std::isfinite(t.last_seen_s)) {
+      return Status::Invalid("map: track " + std::to_string(t.id) + " has a non-finite last_seen_s " +
+                             FormatFieldValue(t.last_seen_s));
+    }
     if (!t.box.half_size.allFinite() || (t.box.half_size.array() < 0.0).any() || !std::isfinite(p.t0_s) ||
         !p.coeffs[0].allFinite() || !p.coeffs[1].allFinite() || !p.coeffs[2].allFinite()) {
       return Status::Invalid("map: track " + std::to_string(t.id) + " has a non-finite or negative box.half_size " +

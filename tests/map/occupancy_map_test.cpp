@@ -1625,6 +1625,12 @@ TEST(OccupancyMapErrors, BadTracksAreRefusedAndLeaveTheDynamicLayer) {
     t.prediction.t0_s = kInf;
     bad.push_back(t);
   }
+  for (const double last_seen : {kNaN, kInf, -kInf}) {
+    TrackedObstacle t = good;
+    t.id = 23 + static_cast<std::uint32_t>(bad.size());
+    t.last_seen_s = last_seen;
+    bad.push_back(t);
+  }
   for (const TrackedObstacle& t : bad) {
     const Status s = map.UpdateDynamic({good, t}, 0.0);
     EXPECT_TRUE(Mentions(s, "track " + std::to_string(t.id))) << "track " << t.id << ": " << s.message();

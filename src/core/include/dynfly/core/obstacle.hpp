@@ -27,7 +27,7 @@ struct TrackedObstacle {
   Eigen::Vector3d v_W = Eigen::Vector3d::Zero();    // current velocity estimate [m/s]
   MotionClass motion = MotionClass::kUnknown;
   PolynomialTrajectory prediction;                  // center position over the horizon
-  double last_seen_s = 0.0;
+  double last_seen_s = 0.0;                         // time of its last detection (the map trails unseen tracks)
   int detections = 0;
 
   double Speed() const { return v_W.norm(); }

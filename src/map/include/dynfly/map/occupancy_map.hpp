@@ -27,9 +27,10 @@
 // z range of the center over them, apex included), so a fast or curving object leaves no
 // gaps and every cell is written once per track, as runs along z.
 // A track unseen for more than unseen_after_s (out of view, or hidden) is swept from
-// unseen_trail_s before t_now as well, along its fitted motion: where it is now is a guess,
-// and an object that left the view may come back along its path (a reciprocating obstacle
-// turning out of sight). A* then keeps off the path it took.
+// unseen_trail_s before t_now as well, along its fitted motion run back: where it is now is a
+// guess, and an object that left the view may come back along its path (a reciprocating
+// obstacle turning out of sight). A* then keeps off where the fit says it was (its current
+// fit, not its recorded centers: after a restart at a turn, that is the far side of the turn).
 // Cost: proportional to the columns of the swept footprint (a memset per column run), and
 // clearing to the runs marked last time.
 #pragma once
@@ -119,6 +120,7 @@ class OccupancyMap {
   Status InsertStaticPoints(const Eigen::Vector3d& origin_W, const std::vector<Eigen::Vector3f>& points_W);
   // Replaces the dynamic layer with the sweep of `tracks` over [t_now_s, t_now_s + horizon_s]
   // (from t_now_s - unseen_trail_s for a track last seen more than unseen_after_s before t_now_s).
+  // A track with a non-finite last_seen_s is refused.
   Status UpdateDynamic(const std::vector<TrackedObstacle>& tracks, double t_now_s);
   void ClearDynamic();
 

@@ -18,13 +18,16 @@
 //   falling at free_fall_prior_vz_mps or faster is taken as in free fall (people, cars and
 //   reciprocating objects move level; a thrown ball rises at several m/s).
 //   A constant-velocity fit is pulled to level motion by a ridge term level_prior_s2 on its
-//   vertical speed: the speed is shrunk by S / (S + level_prior_s2), S = sum of
-//   w_k (tau_k - mean tau)^2 over its samples (at 30 Hz about 0.0005 s^2 for two samples,
-//   0.05 s^2 for 0.3 s and 2.6 s^2 for 2 s of history: at 0.3 a vertical speed counts after
-//   about a second). Right after a birth or a restart, two partly seen centers 1/30 s apart
-//   would otherwise give an object moving level a vertical speed of several m/s. The cost:
-//   an object climbing or sinking at constant speed is predicted too level for its first
-//   second (the free-fall decision uses the fit without the ridge).
+//   vertical speed. For samples weighted alike on every axis the speed is shrunk by
+//   S / (S + level_prior_s2), S = sum of w_k (tau_k - mean tau)^2 over its samples (at 30 Hz
+//   about 0.0005 s^2 for two samples, 0.07-0.09 s^2 for 0.3 s and 2.6 s^2 for 2 s of
+//   history: at 0.3 a vertical speed counts after about a second; longer for cut samples,
+//   whose weights are smaller, and a cut sample's tilted weight matrix couples the ridge into
+//   the other axes too). Right after a birth or a restart, two partly seen centers 1/30 s
+//   apart would otherwise give an object moving level a vertical speed of several m/s. The
+//   cost: an object climbing or sinking at constant speed is predicted too level for its
+//   first second (the free-fall decision uses the fit without the ridge; so from the third
+//   sample a glitch of 2 m/s or more is taken as free fall, as it was before the ridge).
 // Depth completion (when the caller gives the sensor origin): a sensor sees only the near side
 // of an object, so the mean of its points sits in front of its center (by r/2 for a sphere).
 // With view direction d from the origin to the cluster, the center is placed at the nearest
