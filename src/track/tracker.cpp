@@ -431,6 +431,30 @@ Tracker::Sample Tracker::TakeSample(const Detection& d, const SensorView* view, 
   return out;
 }
 
+void Tracker::History::Push(double t_s, const Sample& s, int points) {
+  centers.emplace_back(t_s, s.center);
+  support.push_back(points);
+  weights.push_back(s.weight);
+  anchors.push_back(s.anchor);
+}
+
+void Tracker::History::KeepLast(std::size_t n) {
+  const auto drop = static_cast<std::ptrdiff_t>(size() - n);
+  centers.erase(centers.begin(), centers.begin() + drop);
+  support.erase(support.begin(), support.begin() + drop);
+  weights.erase(weights.begin(), weights.begin() + drop);
+  anchors.erase(anchors.begin(), anchors.begin() + drop);
+}
+
+void Tracker::History::DropOlderThan(double t_s, double window_s) {
+  while (!centers.empty() && t_s - centers.front().first > window_s) {
+    centers.pop_front();
+    support.pop_front();
+    weights.pop_front();
+    anchors.pop_front();
+  }
+}
+
 Eigen::Matrix3d Tracker::BaseWeight(const Detection& d) const {
   return (d.truncated() ? options_.truncated_weight : 1.0) * Eigen::Matrix3d::Identity();
 }
@@ -519,7 +543,7 @@ Status Tracker::Update(double t_s, const std::vector<Eigen::Vector3f>& dynamic_p
       // unseen time) at most 1.
       for (std::size_t r = 0; r < rows.size(); ++r) {
         const std::size_t i = static_cast<std::size_t>(rows[r]);
-        const Eigen::Vector3d& last = histories_[i].back().second;
+        const Eigen::Vector3d& last = histories_[i].centers.back().second;
         const double gate = options_.reacquire_gate_m + options_.reacquire_speed_mps * (t_s - tracks_[i].last_seen_s);
         for (std::size_t c = 0; c < cols.size(); ++c) {
           c2(static_cast<Eigen::Index>(r), static_cast<Eigen::Index>(c)) =
@@ -540,9 +564,7 @@ Status Tracker::Update(double t_s, const std::vector<Eigen::Vector3f>& dynamic_p
 
   for (std::size_t i = 0; i < T; ++i) {
     TrackedObstacle& tr = tracks_[i];
-    auto& hist = histories_[i];
-    auto& sup = supports_[i];
-    auto& quality = axis_weights_[i];
+    History& hist = histories_[i];
     const int j = row_to_col[i];
     if (j < 0) {
       // Coasting: carried by its prediction; removed once unseen for too long.
@@ -566,38 +588,23 @@ Status Tracker::Update(double t_s, const std::vector<Eigen::Vector3f>& dynamic_p
     // view's border, which moves with what is visible, does not restart the fit along the axes
     // it cannot tell (an object leaving the view would otherwise lose its velocity just then).
     const Eigen::Vector3d innovation = center - predicted[i];
-    auto& anchors = anchors_[i];
     if (reacquired[i] != 0) {
-      hist.clear();
-      sup.clear();
-      quality.clear();
-      anchors.clear();
+      hist.KeepLast(0);
       // It stays published, at its measured position without a velocity until the new fit has
       // as many samples as a new track needs to be confirmed (a velocity from one or two
       // samples 33 ms apart is mostly noise).
       still_samples_[i] = options_.confirm_detections - 1;
     } else if (hist.size() >= 2 && std::sqrt(innovation.dot(weight * innovation)) > options_.maneuver_threshold_m &&
                static_cast<int>(hist.size()) > options_.maneuver_keep) {
-      hist.erase(hist.begin(), hist.end() - options_.maneuver_keep);
-      sup.erase(sup.begin(), sup.end() - options_.maneuver_keep);
-      quality.erase(quality.begin(), quality.end() - options_.maneuver_keep);
-      anchors.erase(anchors.begin(), anchors.end() - options_.maneuver_keep);
+      hist.KeepLast(static_cast<std::size_t>(options_.maneuver_keep));
     }
-    hist.emplace_back(t_s, center);
-    sup.push_back(d.points);
-    quality.push_back(weight);
-    anchors.push_back(sample.anchor);
-    while (!hist.empty() && t_s - hist.front().first > options_.fit_window_s) {
-      hist.pop_front();
-      sup.pop_front();
-      quality.pop_front();
-      anchors.pop_front();
-    }
+    hist.Push(t_s, sample, d.points);
+    hist.DropOlderThan(t_s, options_.fit_window_s);
     // Cut samples placed from the size as it is now: all agree with one another.
     for (std::size_t k = 0; k + 1 < hist.size(); ++k) {
-      if (anchors[k].active()) hist[k].second = AnchoredCenter(anchors[k], tr.box.half_size);
+      if (hist.anchors[k].active()) hist.centers[k].second = AnchoredCenter(hist.anchors[k], tr.box.half_size);
     }
-    Fit(hist, options_, tr.prediction, tr.motion, &sup, &quality);
+    Fit(hist.centers, options_, tr.prediction, tr.motion, &hist.support, &hist.weights);
     if (still_samples_[i] > 0) {
       --still_samples_[i];
       tr.prediction = PolynomialTrajectory{};
@@ -621,12 +628,9 @@ Status Tracker::Update(double t_s, const std::vector<Eigen::Vector3f>& dynamic_p
     tr.prediction.t0_s = t_s;
     tr.prediction.coeffs[0] = tr.box.center_W;
     tracks_.push_back(tr);
-    histories_.push_back({{t_s, tr.box.center_W}});
-    supports_.push_back({d.points});
     // The first sample of a cut object has no size to complete it from: only weighted down
     // (completing it from its own extent measured worse on the flown recordings).
-    axis_weights_.push_back({BaseWeight(d)});
-    anchors_.push_back({Anchor{}});
+    histories_.emplace_back().Push(t_s, Sample{tr.box.center_W, BaseWeight(d), Anchor{}}, d.points);
     full_views_.push_back(d.truncated() ? 0 : 1);
     still_samples_.push_back(0);
     ++stats_.born;
@@ -645,9 +649,6 @@ void Tracker::RemoveTracks(Pred&& remove) {
     if (w != i) {
       tracks_[w] = std::move(tracks_[i]);
       histories_[w] = std::move(histories_[i]);
-      supports_[w] = std::move(supports_[i]);
-      axis_weights_[w] = std::move(axis_weights_[i]);
-      anchors_[w] = std::move(anchors_[i]);
       full_views_[w] = full_views_[i];
       still_samples_[w] = still_samples_[i];
     }
@@ -655,9 +656,6 @@ void Tracker::RemoveTracks(Pred&& remove) {
   }
   tracks_.resize(w);
   histories_.resize(w);
-  supports_.resize(w);
-  axis_weights_.resize(w);
-  anchors_.resize(w);
   full_views_.resize(w);
   still_samples_.resize(w);
 }

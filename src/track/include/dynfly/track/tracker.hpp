@@ -217,9 +217,6 @@ class Tracker {
 
   TrackerOptions options_;
   std::vector<TrackedObstacle> tracks_;
-  std::vector<std::deque<std::pair<double, Eigen::Vector3d>>> histories_;  // parallel to tracks_
-  std::vector<std::deque<int>> supports_;                                  // point counts, parallel to histories_
-  std::vector<std::deque<Eigen::Matrix3d>> axis_weights_;                  // fit weight matrices, parallel to histories_
   std::vector<int> full_views_;                                            // uncut detections of each track
   std::vector<int> still_samples_;  // detections left that a reacquired track is published without a velocity
   // Where a cut sample's center comes from: its visible edges in its view frame V and the
@@ -242,8 +239,19 @@ class Tracker {
   // `complete`: a cut detection is placed from half_size_W (else only weighted down).
   Sample TakeSample(const Detection& d, const SensorView* view, const Eigen::Vector3d& half_size_W,
                     bool complete) const;
-  std::vector<std::deque<Anchor>> anchors_;  // parallel to histories_
-  struct OcclusionScratch {                  // the static points relative to the sensor, per frame
+  // A track's samples, oldest first, one entry per sample in each deque (kept in step).
+  struct History {
+    std::deque<std::pair<double, Eigen::Vector3d>> centers;
+    std::deque<int> support;              // point counts
+    std::deque<Eigen::Matrix3d> weights;  // fit weight matrices
+    std::deque<Anchor> anchors;
+    std::size_t size() const { return centers.size(); }
+    void Push(double t_s, const Sample& s, int points);
+    void KeepLast(std::size_t n);                     // n <= size(); 0 clears
+    void DropOlderThan(double t_s, double window_s);  // samples more than window_s before t_s
+  };
+  std::vector<History> histories_;  // parallel to tracks_
+  struct OcclusionScratch {         // the static points relative to the sensor, per frame
     std::vector<float> dx, dy, dz, r2;
     std::vector<std::uint8_t> mask;
   } occ_;
