@@ -1,6 +1,9 @@
 # Embed scenes/*.yaml so that `dynfly record paper_scene1` works from any directory.
 file(GLOB scene_files CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/scenes/*.yaml)
 list(SORT scene_files)
+# Their contents too: editing a scene re-runs the configuration, which re-embeds it (the glob's
+# CONFIGURE_DEPENDS only notices files added or removed).
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${scene_files})
 set(scene_entries "")
 foreach(f IN LISTS scene_files)
   get_filename_component(scene_name ${f} NAME_WE)
