@@ -3,7 +3,10 @@
 # Choices where the paper is silent (spec 10 leaves them to us, kept fixed from here on):
 # - obstacles are spheres of radius 0.4 m (0.8 m across, inside the spec's 0.6 to 1 m);
 # - they cross at x = 8, 15 and 22 m, over y in [-4, 4] m, at the flight altitude z = 2 m;
-# - their phases are drawn per trial from the seed, so every trial meets them differently.
+# - their phases are drawn per trial from the seed, so every trial meets them differently;
+# - the reference speed is 4 m/s (3 m/s until 2026-12-24): the paper's DynIPC flew this scene
+#   at up to 4.87 m/s, and at 4 m/s dynipc keeps its success (399 of 400 trials) where ipc,
+#   which sees the spheres as static, drops to 0.77 (docs/benchmark.md, "Reference speed").
 name: paper_scene1
 description: "paper Fig. 4a: open space, 3 spheres reciprocating across the line at 6 m/s"
 start: [0, 0, 2]
@@ -13,7 +16,7 @@ time_limit_s: 30
 bounds_min: [-5, -10, 0]
 bounds_max: [35, 10, 6]
 ground: true
-reference_speed_mps: 3.0
+reference_speed_mps: 4.0
 seed_policy: per_trial
 sensor:
   type: depth_camera
