@@ -22,6 +22,7 @@ Status TrackerOptions::Validate() const {
                            check::Positive("free_fall_tolerance_mps2", free_fall_tolerance_mps2),
                            check::NonNegative("min_free_fall_span_s", min_free_fall_span_s),
                            check::NonNegative("free_fall_prior_vz_mps", free_fall_prior_vz_mps),
+                           check::InRange("free_fall_prior_step_fraction", free_fall_prior_step_fraction, 0.0, 1.0),
                            check::NonNegative("level_prior_s2", level_prior_s2),
                            check::Positive("maneuver_threshold_m", maneuver_threshold_m),
                            check::InRange("size_smoothing", size_smoothing, 0.0, 1.0),
@@ -117,6 +118,14 @@ void Tracker::Fit(const std::deque<std::pair<double, Eigen::Vector3d>>& history,
     free_fall = std::abs(2.0 * cz[2] + kGravityMps2) < options.free_fall_tolerance_mps2;
   } else if (n >= options.free_fall_prior_samples && options.free_fall_prior_vz_mps > 0.0) {
     free_fall = std::abs(theta[5]) >= options.free_fall_prior_vz_mps;
+    // A rise or fall in every step, not one displaced center: a first center placed 0.17 m
+    // too high (an object half in view) followed by two level ones fits -2.6 m/s.
+    const double min_step_mps = options.free_fall_prior_step_fraction * options.free_fall_prior_vz_mps;
+    for (int k = 1; free_fall && k < n; ++k) {
+      const double dt = history[k].first - history[k - 1].first;
+      const double vz = std::copysign(1.0, theta[5]) * (history[k].second.z() - history[k - 1].second.z());
+      free_fall = vz >= min_step_mps * dt;
+    }
   }
   // In free fall z = a + b tau - g/2 tau^2: (a, b) fit y + (0, 0, g/2 tau^2). At constant
   // velocity the vertical speed has the level-motion ridge (the free-fall decision above used

@@ -679,6 +679,50 @@ TEST(TrackerFit, ShortHistoryOfAFastVerticalMoverIsFreeFall) {
   EXPECT_EQ(m, MotionClass::kConstantVelocity);
 }
 
+// The prior wants a fall (or rise) in every step: one displaced center is not one. Three
+// centers 1/30 s apart, the first 0.17 m too high (a sphere half in view) and two level ones,
+// fit -2.55 m/s, beyond the 2 m/s of the prior; without the step check (fraction 0) that was
+// free fall. A dropped ball at -2.9 m/s with +-0.02 m of alternating noise on its centers
+// (steps of 0.057-0.137 m against the 0.033 m needed) stays in free fall.
+TEST(TrackerFit, TheFreeFallPriorNeedsEveryStepToFall) {
+  const History glitch{{1.0, Eigen::Vector3d(15.0, 3.3, 2.17)},
+                       {1.0 + kDt, Eigen::Vector3d(15.0, 3.1, 2.0)},
+                       {1.0 + 2 * kDt, Eigen::Vector3d(15.0, 2.9, 2.0)}};
+  PolynomialTrajectory p;
+  MotionClass m;
+  TrackerOptions steps_off;
+  steps_off.free_fall_prior_step_fraction = 0.0;
+  Tracker::Fit(glitch, steps_off, p, m);
+  EXPECT_EQ(m, MotionClass::kFreeFall);
+  Tracker::Fit(glitch, TrackerOptions{}, p, m);
+  EXPECT_EQ(m, MotionClass::kConstantVelocity);
+  EXPECT_NEAR(p.coeffs[1].y(), -0.2 / kDt, 0.05);
+  // Displaced the other way (the first center low), the same.
+  History low = glitch;
+  low[0].second.z() = 1.83;
+  Tracker::Fit(low, steps_off, p, m);
+  EXPECT_EQ(m, MotionClass::kFreeFall);
+  Tracker::Fit(low, TrackerOptions{}, p, m);
+  EXPECT_EQ(m, MotionClass::kConstantVelocity);
+
+  const Motion dropped = Ballistic({0.0, 0.0, 3.0}, {0.0, 0.0, -2.9}, kG);
+  for (int n : {3, 4, 5}) {
+    History h = Sample(dropped, n, 0.0, kDt);
+    for (std::size_t k = 0; k < h.size(); ++k) h[k].second.z() += (k % 2 == 0 ? 0.02 : -0.02);
+    Tracker::Fit(h, TrackerOptions{}, p, m);
+    EXPECT_EQ(m, MotionClass::kFreeFall) << n << " samples";
+  }
+  // A step that is a fall but slower than the fraction asks is not enough: 0.03 m in 1/30 s
+  // (0.9 m/s) against 0.5 x 2 m/s.
+  History slow_step = Sample(dropped, 3, 0.0, kDt);
+  slow_step[2].second.z() = slow_step[1].second.z() - 0.03;
+  slow_step[0].second.z() = slow_step[1].second.z() + 0.2;
+  Tracker::Fit(slow_step, steps_off, p, m);
+  EXPECT_EQ(m, MotionClass::kFreeFall);
+  Tracker::Fit(slow_step, TrackerOptions{}, p, m);
+  EXPECT_EQ(m, MotionClass::kConstantVelocity);
+}
+
 // ---------------------------------------------------------------------------------------------
 // Track life cycle (spec 20 section 2.4). Frames every 1/32 s so that every time, and every
 // difference of times, is exact: "more than max_coast_s after last seen" is then unambiguous.
@@ -1014,6 +1058,8 @@ TEST(TrackerOptionsTest, InvalidOptionsNameTheFieldAndThrowFromTheConstructor) {
       {"free_fall_prior_vz_mps", [](TrackerOptions& o) { o.free_fall_prior_vz_mps = -2.0; }},
       {"free_fall_prior_vz_mps", [&](TrackerOptions& o) { o.free_fall_prior_vz_mps = nan; }},
       {"free_fall_prior_samples", [](TrackerOptions& o) { o.free_fall_prior_samples = 1; }},
+      {"free_fall_prior_step_fraction", [](TrackerOptions& o) { o.free_fall_prior_step_fraction = 1.5; }},
+      {"free_fall_prior_step_fraction", [&](TrackerOptions& o) { o.free_fall_prior_step_fraction = nan; }},
       {"reacquire_gate_m", [](TrackerOptions& o) { o.reacquire_gate_m = -1.0; }},
       {"reacquire_speed_mps", [](TrackerOptions& o) { o.reacquire_speed_mps = -3.0; }},
       {"truncation_margin_deg", [](TrackerOptions& o) { o.truncation_margin_deg = 50.0; }},

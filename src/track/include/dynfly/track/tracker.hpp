@@ -79,6 +79,7 @@ struct TrackerOptions {
   double min_free_fall_span_s = 0.2;      // the quadratic test needs this much history; our choice
   double free_fall_prior_vz_mps = 2.0;    // shorter history: |v_z| at least this is free fall (0: off); our choice
   int free_fall_prior_samples = 3;        // samples the vertical-speed prior needs; our choice
+  double free_fall_prior_step_fraction = 0.5;  // ... and every step this share of it; ours (docs/track.md)
   double level_prior_s2 = 0.3;            // ridge pulling a constant-velocity vz to 0; ours (docs/track.md)
   double maneuver_threshold_m = 0.35;     // innovation that restarts the fit; our choice
   int maneuver_keep = 0;                  // older centers kept when the fit restarts (0: only the new one)
@@ -112,6 +113,9 @@ struct TrackerOptions {
     v("free_fall_prior_vz_mps", s.free_fall_prior_vz_mps, "m/s",
       "on a shorter history, a track rising or falling at least this fast is in free fall; 0 disables");
     v("free_fall_prior_samples", s.free_fall_prior_samples, "-", "samples the vertical-speed prior needs");
+    v("free_fall_prior_step_fraction", s.free_fall_prior_step_fraction, "-",
+      "the prior also needs every step between consecutive samples to rise or fall, the fit's way, at least this "
+      "share of free_fall_prior_vz_mps (one displaced center does not make a fall); 0: the fit's speed alone");
     v("level_prior_s2", s.level_prior_s2, "s^2",
       "ridge weight of level motion in a constant-velocity fit: its vertical speed is shrunk by S / (S + this), S the "
       "fit's weighted spread of sample times sum w (tau - mean tau)^2; 0 disables");
