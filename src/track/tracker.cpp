@@ -118,13 +118,15 @@ void Tracker::Fit(const std::deque<std::pair<double, Eigen::Vector3d>>& history,
     free_fall = std::abs(2.0 * cz[2] + kGravityMps2) < options.free_fall_tolerance_mps2;
   } else if (n >= options.free_fall_prior_samples && options.free_fall_prior_vz_mps > 0.0) {
     free_fall = std::abs(theta[5]) >= options.free_fall_prior_vz_mps;
-    // A rise or fall in every step, not one displaced center: a first center placed 0.17 m
-    // too high (an object half in view) followed by two level ones fits -2.6 m/s.
+    // A rise or fall in every step, not one displaced center (a first center placed 0.17 m
+    // too high, an object half in view, then two level ones fit -2.5 m/s): every step k needs
+    // sign(b_z) (z_k - z_{k-1}) >= fraction * free_fall_prior_vz_mps * (t_k - t_{k-1}).
     const double min_step_mps = options.free_fall_prior_step_fraction * options.free_fall_prior_vz_mps;
-    for (int k = 1; free_fall && k < n; ++k) {
-      const double dt = history[k].first - history[k - 1].first;
-      const double vz = std::copysign(1.0, theta[5]) * (history[k].second.z() - history[k - 1].second.z());
-      free_fall = vz >= min_step_mps * dt;
+    for (int k = 1; free_fall && min_step_mps > 0.0 && k < n; ++k) {
+      const double dt_s = history[k].first - history[k - 1].first;
+      if (dt_s <= 0.0) continue;  // the tracker's times increase; a caller's equal times say nothing
+      const double step_m = std::copysign(1.0, theta[5]) * (history[k].second.z() - history[k - 1].second.z());
+      free_fall = step_m >= min_step_mps * dt_s;
     }
   }
   // In free fall z = a + b tau - g/2 tau^2: (a, b) fit y + (0, 0, g/2 tau^2). At constant

@@ -679,12 +679,12 @@ TEST(TrackerFit, ShortHistoryOfAFastVerticalMoverIsFreeFall) {
   EXPECT_EQ(m, MotionClass::kConstantVelocity);
 }
 
-// The prior wants a fall (or rise) in every step: one displaced center is not one. Three
+// The prior wants a fall (or a rise) in every step: one displaced center is not one. Three
 // centers 1/30 s apart, the first 0.17 m too high (a sphere half in view) and two level ones,
-// fit -2.55 m/s, beyond the 2 m/s of the prior; without the step check (fraction 0) that was
-// free fall. A dropped ball at -2.9 m/s with +-0.02 m of alternating noise on its centers
-// (steps of 0.057-0.137 m against the 0.033 m needed) stays in free fall.
-TEST(TrackerFit, TheFreeFallPriorNeedsEveryStepToFall) {
+// fit -2.49 m/s, beyond the 2 m/s of the prior; without the step check (fraction 0) that was
+// free fall. A ball dropped at -2.9 m/s with +-0.02 m of alternating noise on its centers
+// (steps of 0.073-0.164 m against the 0.033 m needed) stays in free fall.
+TEST(TrackerFit, TheFreeFallPriorNeedsEveryStepToRiseOrFall) {
   const History glitch{{1.0, Eigen::Vector3d(15.0, 3.3, 2.17)},
                        {1.0 + kDt, Eigen::Vector3d(15.0, 3.1, 2.0)},
                        {1.0 + 2 * kDt, Eigen::Vector3d(15.0, 2.9, 2.0)}};
@@ -696,8 +696,8 @@ TEST(TrackerFit, TheFreeFallPriorNeedsEveryStepToFall) {
   EXPECT_EQ(m, MotionClass::kFreeFall);
   Tracker::Fit(glitch, TrackerOptions{}, p, m);
   EXPECT_EQ(m, MotionClass::kConstantVelocity);
-  EXPECT_NEAR(p.coeffs[1].y(), -0.2 / kDt, 0.05);
-  // Displaced the other way (the first center low), the same.
+  EXPECT_NEAR(p.coeffs[1].y(), -0.2 / kDt, 1e-9);
+  // Displaced the other way (the first center low: a rise of 2.49 m/s), the same.
   History low = glitch;
   low[0].second.z() = 1.83;
   Tracker::Fit(low, steps_off, p, m);
@@ -720,6 +720,13 @@ TEST(TrackerFit, TheFreeFallPriorNeedsEveryStepToFall) {
   Tracker::Fit(slow_step, steps_off, p, m);
   EXPECT_EQ(m, MotionClass::kFreeFall);
   Tracker::Fit(slow_step, TrackerOptions{}, p, m);
+  EXPECT_EQ(m, MotionClass::kConstantVelocity);
+  // Fraction 0 is the fit's speed alone: a step against the fit does not veto it either.
+  History against = glitch;
+  against[2].second.z() = 2.01;
+  Tracker::Fit(against, steps_off, p, m);
+  EXPECT_EQ(m, MotionClass::kFreeFall);
+  Tracker::Fit(against, TrackerOptions{}, p, m);
   EXPECT_EQ(m, MotionClass::kConstantVelocity);
 }
 

@@ -16,7 +16,9 @@
 //   On a history shorter than min_free_fall_span_s (too short for the quadratic test: right
 //   after a release or a restart) the vertical speed decides instead: a track rising or
 //   falling at free_fall_prior_vz_mps or faster is taken as in free fall (people, cars and
-//   reciprocating objects move level; a thrown ball rises at several m/s).
+//   reciprocating objects move level; a thrown ball rises at several m/s), if every step
+//   between consecutive samples rises or falls the same way at free_fall_prior_step_fraction
+//   of that speed or more (one displaced center is not a fall).
 //   A constant-velocity fit is pulled to level motion by a ridge term level_prior_s2 on its
 //   vertical speed. For samples weighted alike on every axis the speed is shrunk by
 //   S / (S + level_prior_s2), S = sum of w_k (tau_k - mean tau)^2 over its samples (at 30 Hz
@@ -26,8 +28,7 @@
 //   the other axes too). Right after a birth or a restart, two partly seen centers 1/30 s
 //   apart would otherwise give an object moving level a vertical speed of several m/s. The
 //   cost: an object climbing or sinking at constant speed is predicted too level for its
-//   first second (the free-fall decision uses the fit without the ridge; so from the third
-//   sample a glitch of 2 m/s or more is taken as free fall, as it was before the ridge).
+//   first second (the free-fall decision uses the fit without the ridge, and its steps).
 // Depth completion (when the caller gives the sensor origin): a sensor sees only the near side
 // of an object, so the mean of its points sits in front of its center (by r/2 for a sphere).
 // With view direction d from the origin to the cluster, the center is placed at the nearest
@@ -79,7 +80,7 @@ struct TrackerOptions {
   double min_free_fall_span_s = 0.2;      // the quadratic test needs this much history; our choice
   double free_fall_prior_vz_mps = 2.0;    // shorter history: |v_z| at least this is free fall (0: off); our choice
   int free_fall_prior_samples = 3;        // samples the vertical-speed prior needs; our choice
-  double free_fall_prior_step_fraction = 0.5;  // ... and every step this share of it; ours (docs/track.md)
+  double free_fall_prior_step_fraction = 0.5;  // ... and every step this share of that speed; our choice
   double level_prior_s2 = 0.3;            // ridge pulling a constant-velocity vz to 0; ours (docs/track.md)
   double maneuver_threshold_m = 0.35;     // innovation that restarts the fit; our choice
   int maneuver_keep = 0;                  // older centers kept when the fit restarts (0: only the new one)
