@@ -5,8 +5,8 @@
 # - they cross at x = 8, 15 and 22 m, over y in [-4, 4] m, at the flight altitude z = 2 m;
 # - their phases are drawn per trial from the seed, so every trial meets them differently;
 # - the reference speed is 4 m/s (3 m/s until 2026-12-24): the paper's DynIPC flew this scene
-#   at up to 4.87 m/s, and at 4 m/s dynipc keeps its success (399 of 400 trials) where ipc,
-#   which sees the spheres as static, drops to 0.77 (docs/benchmark.md, "Reference speed").
+#   at up to 4.87 m/s, the MPC's velocity limit is 4 m/s per axis, and at 3 m/s no flight could
+#   beat the benchmark's 10 s. What it costs each planner: docs/benchmark.md, "Reference speed".
 name: paper_scene1
 description: "paper Fig. 4a: open space, 3 spheres reciprocating across the line at 6 m/s"
 start: [0, 0, 2]
