@@ -685,30 +685,37 @@ TEST(TrackerFit, ShortHistoryOfAFastVerticalMoverIsFreeFall) {
 // free fall. A ball dropped at -2.9 m/s with +-0.02 m of alternating noise on its centers
 // (steps of 0.073-0.164 m against the 0.033 m needed) stays in free fall.
 TEST(TrackerFit, TheFreeFallPriorNeedsEveryStepToRiseOrFall) {
+  TrackerOptions steps_off;
+  steps_off.free_fall_prior_step_fraction = 0.0;
+  // Free fall on the fit's speed alone, constant velocity with the default step check.
+  const auto only_without_steps = [&](const History& h) {
+    PolynomialTrajectory p;
+    MotionClass m;
+    Tracker::Fit(h, steps_off, p, m);
+    EXPECT_EQ(m, MotionClass::kFreeFall);
+    Tracker::Fit(h, TrackerOptions{}, p, m);
+    EXPECT_EQ(m, MotionClass::kConstantVelocity);
+    return p;
+  };
   const History glitch{{1.0, Eigen::Vector3d(15.0, 3.3, 2.17)},
                        {1.0 + kDt, Eigen::Vector3d(15.0, 3.1, 2.0)},
                        {1.0 + 2 * kDt, Eigen::Vector3d(15.0, 2.9, 2.0)}};
-  PolynomialTrajectory p;
-  MotionClass m;
-  TrackerOptions steps_off;
-  steps_off.free_fall_prior_step_fraction = 0.0;
-  Tracker::Fit(glitch, steps_off, p, m);
-  EXPECT_EQ(m, MotionClass::kFreeFall);
-  Tracker::Fit(glitch, TrackerOptions{}, p, m);
-  EXPECT_EQ(m, MotionClass::kConstantVelocity);
-  EXPECT_NEAR(p.coeffs[1].y(), -0.2 / kDt, 1e-9);
+  EXPECT_NEAR(only_without_steps(glitch).coeffs[1].y(), -0.2 / kDt, 1e-9);
   // Displaced the other way (the first center low: a rise of 2.49 m/s), the same.
   History low = glitch;
   low[0].second.z() = 1.83;
-  Tracker::Fit(low, steps_off, p, m);
-  EXPECT_EQ(m, MotionClass::kFreeFall);
-  Tracker::Fit(low, TrackerOptions{}, p, m);
-  EXPECT_EQ(m, MotionClass::kConstantVelocity);
+  only_without_steps(low);
+  // Fraction 0 is the fit's speed alone: a step against the fit does not veto it either.
+  History against = glitch;
+  against[2].second.z() = 2.01;
+  only_without_steps(against);
 
   const Motion dropped = Ballistic({0.0, 0.0, 3.0}, {0.0, 0.0, -2.9}, kG);
   for (int n : {3, 4, 5}) {
     History h = Sample(dropped, n, 0.0, kDt);
     for (std::size_t k = 0; k < h.size(); ++k) h[k].second.z() += (k % 2 == 0 ? 0.02 : -0.02);
+    PolynomialTrajectory p;
+    MotionClass m;
     Tracker::Fit(h, TrackerOptions{}, p, m);
     EXPECT_EQ(m, MotionClass::kFreeFall) << n << " samples";
   }
@@ -717,17 +724,7 @@ TEST(TrackerFit, TheFreeFallPriorNeedsEveryStepToRiseOrFall) {
   History slow_step = Sample(dropped, 3, 0.0, kDt);
   slow_step[2].second.z() = slow_step[1].second.z() - 0.03;
   slow_step[0].second.z() = slow_step[1].second.z() + 0.2;
-  Tracker::Fit(slow_step, steps_off, p, m);
-  EXPECT_EQ(m, MotionClass::kFreeFall);
-  Tracker::Fit(slow_step, TrackerOptions{}, p, m);
-  EXPECT_EQ(m, MotionClass::kConstantVelocity);
-  // Fraction 0 is the fit's speed alone: a step against the fit does not veto it either.
-  History against = glitch;
-  against[2].second.z() = 2.01;
-  Tracker::Fit(against, steps_off, p, m);
-  EXPECT_EQ(m, MotionClass::kFreeFall);
-  Tracker::Fit(against, TrackerOptions{}, p, m);
-  EXPECT_EQ(m, MotionClass::kConstantVelocity);
+  only_without_steps(slow_step);
 }
 
 // ---------------------------------------------------------------------------------------------
