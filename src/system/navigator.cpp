@@ -68,6 +68,7 @@ Status NavigatorOptions::Validate() const {
        check::Positive("max_thrust_n", max_thrust_n), check::Positive("max_body_rate_radps", max_body_rate_radps),
        check::NonNegative("goal_tolerance_m", goal_tolerance_m), check::NonNegative("replan_period_s", replan_period_s),
        check::NonNegative("retry_period_s", retry_period_s),
+       check::InRange("front_end_lead_s", front_end_lead_s, 0.0, 2.0),
        check::InRange("reference_lead_steps", reference_lead_steps, 0, 10),
        check::InRange("corridor_retry_short_steps", corridor_retry_short_steps, 0, 1000),
        check::Positive("yaw_rate_max_radps", yaw_rate_max_radps),
@@ -282,14 +283,34 @@ void Navigator::FrontEnd(double t_s) {
   goal_changed_ = false;
   last_replan_s_ = t_s;
   ++stats_.replans;
-  astar_->Search(p, goal_W_, search_);
+  const Eigen::Vector3d start = SearchStart(p, unknown);
+  astar_->Search(start, goal_W_, search_);
   if (search_.status != plan::SearchStatus::kFound) {
     ++stats_.astar_failures;
     path_.clear();  // no safe path: the back end holds position
     return;
   }
   plan::PrunePath(*map_, search_.path, unknown, pruned_, astar_->clearance());
+  if (start != p) pruned_.insert(pruned_.begin(), p);  // the path still begins at the vehicle
   path_.swap(pruned_);
+}
+
+Eigen::Vector3d Navigator::SearchStart(const Eigen::Vector3d& p_W, map::UnknownIs unknown) const {
+  // Where the velocity takes the vehicle in the lead time, or in half or a quarter of it when
+  // that segment is blocked; the position itself when all three are (or the vehicle is nearly
+  // still). The point must be a cell of the search (in the window and the flight box).
+  const double lead_s = options_.front_end_lead_s;
+  if (!(lead_s > 0.0) || !odom_.v_WB_W.allFinite()) return p_W;
+  const plan::SearchOptions& so = options_.search;
+  for (const double f : {1.0, 0.5, 0.25}) {
+    const Eigen::Vector3d q = p_W + odom_.v_WB_W * (lead_s * f);
+    if ((q - p_W).norm() < options_.map.resolution_m) break;
+    const bool in_box = (q.array() >= so.bounds_min_m.array()).all() && (q.array() <= so.bounds_max_m.array()).all();
+    if (in_box && map_->InWindow(map_->CellOf(q)) && !map_->Blocked(q, unknown) && map_->LineOfSight(p_W, q, unknown)) {
+      return q;
+    }
+  }
+  return p_W;
 }
 
 RateThrustCommand Navigator::Hover(double t_s) const {

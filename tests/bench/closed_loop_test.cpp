@@ -230,19 +230,21 @@ TEST(ClosedLoop, AFailedCorridorQpIsSolvedAgainWithLessOfTheCorridor) {
   // retry the command comes from a QP of the tick almost always; without it those ticks replay
   // the last plan. The retry first keeps the robot's polytope (on every step, then on the first
   // steps), and only then drops the corridor. The oracle planner keeps perception out of it.
-  // The front end runs without its clearance cost: the plain paths hug the boxes, so the QPs
-  // fail often enough in 6 s to exercise every level (with the cost, the polytope as drawn
-  // was no longer dropped on this flight).
+  // The front end runs without its clearance cost and its lead along the velocity: the plain
+  // paths hug the boxes and turn where the vehicle is, so the QPs fail often enough in 6 s to
+  // exercise every level (with either, the polytope as drawn was no longer dropped on this
+  // flight).
   sim::Scene scene = sim::LoadScene("paper_scene2");
   scene.sensor.width_px = 80;
   scene.sensor.height_px = 60;
   scene.time_limit_s = 6.0;
-  // The oracle without the clearance cost, with `change` made to its options.
+  // The oracle without the clearance cost and the lead, with `change` made to its options.
   const auto plain = [](void (*change)(system::NavigatorOptions&)) {
     TrialOptions t;
     t.planner = system::Planner::kDynIpcOracle;
     t.configure = [change](system::NavigatorOptions& o) {
       o.search.clearance_weight = 0.0;
+      o.front_end_lead_s = 0.0;
       change(o);
     };
     return t;

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -25,11 +26,12 @@ Odometry At(double t_s, const Eigen::Vector3d& p = Eigen::Vector3d(0.0, 0.0, 1.5
   return o;
 }
 
-PointCloud Wall(double stamp_s) {
+// A wall of 2 x 1 m facing the sensor, x_m ahead of it (sensor frame).
+PointCloud Wall(double stamp_s, float x_m = 4.0F) {
   PointCloud c;
   c.stamp_s = stamp_s;
   for (int i = 0; i < 20; ++i) {
-    for (int j = 0; j < 10; ++j) c.points.push_back(Point{4.0F, -1.0F + 0.1F * i, -0.5F + 0.1F * j, 0.0F});
+    for (int j = 0; j < 10; ++j) c.points.push_back(Point{x_m, -1.0F + 0.1F * i, -0.5F + 0.1F * j, 0.0F});
   }
   return c;
 }
@@ -109,6 +111,66 @@ TEST(NavigatorInput, TheBackEndNeverEmitsANonFiniteCommand) {
     EXPECT_LE(c.thrust_n, o.max_thrust_n + 1e-9);
     EXPECT_LE(c.w_cmd_B.cwiseAbs().maxCoeff(), o.max_body_rate_radps + 1e-9);
   }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Where the search starts: led along the velocity, the path still beginning at the vehicle.
+
+// A Navigator after one frame of a wall wall_x_m ahead, seen from the origin moving at v.
+std::unique_ptr<Navigator> AfterOneFrame(double lead_s, const Eigen::Vector3d& v, float wall_x_m) {
+  NavigatorOptions o;
+  o.front_end_lead_s = lead_s;
+  auto nav = std::make_unique<Navigator>(o);
+  nav->SetGoal({10.0, 3.0, 1.5});
+  Odometry odom = At(0.0);
+  odom.v_WB_W = v;
+  EXPECT_TRUE(nav->OnOdometry(odom).ok());
+  EXPECT_TRUE(nav->OnFrame(Wall(0.0, wall_x_m), Pose::FromXyzRpy({0.0, 0.0, 1.5}, 0.0, 0.0, 0.0)).ok());
+  return nav;
+}
+
+plan::Path PathAfterOneFrame(double lead_s, const Eigen::Vector3d& v, float wall_x_m) {
+  return AfterOneFrame(lead_s, v, wall_x_m)->path();
+}
+
+TEST(SearchStart, ThePathRunsFromTheVehicleThroughWhereItsVelocityTakesIt) {
+  const Eigen::Vector3d p(0.0, 0.0, 1.5);
+  const Eigen::Vector3d v(3.0, 0.0, 0.0);
+  const plan::Path led = PathAfterOneFrame(0.3, v, 4.0F);
+  ASSERT_GE(led.size(), 3u);
+  EXPECT_EQ(led[0], p);
+  EXPECT_TRUE(led[1].isApprox(p + 0.3 * v, 1e-12)) << led[1].transpose();
+  // Without the lead the search starts at the vehicle and turns towards the goal at once.
+  const plan::Path from_p = PathAfterOneFrame(0.0, v, 4.0F);
+  ASSERT_GE(from_p.size(), 2u);
+  EXPECT_EQ(from_p[0], p);
+  EXPECT_GT(from_p[1].y(), 0.1) << "the goal lies to the left";
+  // A vehicle at rest: no lead.
+  EXPECT_EQ(PathAfterOneFrame(0.3, Eigen::Vector3d::Zero(), 4.0F), from_p);
+}
+
+TEST(SearchStart, ALeadIntoAnObstacleIsShortenedOrDropped) {
+  const Eigen::Vector3d p(0.0, 0.0, 1.5);
+  const Eigen::Vector3d v(3.0, 0.0, 0.0);
+  for (const float wall_x : {0.6F, 0.9F, 1.2F}) {
+    const auto nav = AfterOneFrame(0.3, v, wall_x);
+    const plan::Path& path = nav->path();
+    ASSERT_GE(path.size(), 2u) << wall_x;
+    EXPECT_EQ(path[0], p);
+    // No segment crosses the wall or its inflation: the lead (0.9 m) stopped short of it.
+    EXPECT_TRUE(plan::CheckPath(nav->map(), path, 0.0, nav->options().search.unknown()).free) << wall_x;
+    EXPECT_LT(path[1].x(), wall_x - 0.3) << wall_x;
+  }
+}
+
+TEST(SearchStart, TheLeadTimeIsValidated) {
+  NavigatorOptions o;
+  o.front_end_lead_s = -0.1;
+  EXPECT_TRUE(Mentions(o.Validate(), "front_end_lead_s"));
+  o.front_end_lead_s = 2.5;
+  EXPECT_TRUE(Mentions(o.Validate(), "front_end_lead_s"));
+  o.front_end_lead_s = 0.0;
+  EXPECT_TRUE(o.Validate().ok());
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -52,6 +52,11 @@ struct NavigatorOptions {
   double goal_tolerance_m = 0.5;        // at the goal the reference is the goal itself
   double replan_period_s = 0.0;         // also replan at least this often (0: only when needed); our choice
   int reference_lead_steps = 1;         // reference n is the path point at t + n dt (docs/system.md); spec 40 reads 0
+  // The A* search starts where the velocity takes the vehicle in this time (half or a quarter of
+  // it when that segment is blocked), and the path runs from the vehicle through that point: a
+  // path that turns away at the vehicle's position is one it cannot fly at speed. 0: from the
+  // position (docs/system.md). Ours.
+  double front_end_lead_s = 0.2;
   double retry_period_s = 0.2;          // after a failed search, retry at most this often; our choice
   double yaw_rate_max_radps = 2.0;      // yaw follows the path at most this fast; our choice
   // With a camera (the detector preset's view is a pinhole), the yaw also looks at a track that
@@ -157,6 +162,8 @@ class Navigator {
 
  private:
   void FrontEnd(double t_s);
+  // Where the A* search starts: the vehicle's position led along its velocity (front_end_lead_s).
+  Eigen::Vector3d SearchStart(const Eigen::Vector3d& p_W, map::UnknownIs unknown) const;
   RateThrustCommand Hover(double t_s) const;
   RateThrustCommand Flatness(double t_s, const Eigen::Vector3d& a_W, const Eigen::Vector3d& j_W, double yaw, double yaw_rate);
 
