@@ -69,6 +69,7 @@ Status NavigatorOptions::Validate() const {
        check::NonNegative("goal_tolerance_m", goal_tolerance_m), check::NonNegative("replan_period_s", replan_period_s),
        check::NonNegative("retry_period_s", retry_period_s),
        check::InRange("front_end_lead_s", front_end_lead_s, 0.0, 2.0),
+       check::NonNegative("front_end_lead_track_range_m", front_end_lead_track_range_m),
        check::InRange("reference_lead_steps", reference_lead_steps, 0, 10),
        check::InRange("corridor_retry_short_steps", corridor_retry_short_steps, 0, 1000),
        check::Positive("yaw_rate_max_radps", yaw_rate_max_radps),
@@ -297,10 +298,15 @@ void Navigator::FrontEnd(double t_s) {
 
 Eigen::Vector3d Navigator::SearchStart(const Eigen::Vector3d& p_W, map::UnknownIs unknown) const {
   // Where the velocity takes the vehicle in the lead time, or in half or a quarter of it when
-  // that segment is blocked; the position itself when all three are (or the vehicle is nearly
-  // still). The point must be a cell of the search (in the window and the flight box).
+  // that segment is blocked; the position itself when all three are, when the vehicle is nearly
+  // still, or when a track is near. The point must be a cell of the search (in the window and
+  // the flight box).
   const double lead_s = options_.front_end_lead_s;
   if (!(lead_s > 0.0) || !odom_.v_WB_W.allFinite()) return p_W;
+  // Near a moving object the turn away from it must start at once.
+  for (const TrackedObstacle& tr : tracks_) {
+    if ((tr.box.center_W - p_W).norm() < options_.front_end_lead_track_range_m) return p_W;
+  }
   const plan::SearchOptions& so = options_.search;
   for (const double f : {1.0, 0.5, 0.25}) {
     const Eigen::Vector3d q = p_W + odom_.v_WB_W * (lead_s * f);

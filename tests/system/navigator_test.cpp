@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <memory>
 #include <string>
@@ -116,16 +117,22 @@ TEST(NavigatorInput, TheBackEndNeverEmitsANonFiniteCommand) {
 // ---------------------------------------------------------------------------------------------
 // Where the search starts: led along the velocity, the path still beginning at the vehicle.
 
-// A Navigator after one frame of a wall wall_x_m ahead, seen from the origin moving at v.
-std::unique_ptr<Navigator> AfterOneFrame(double lead_s, const Eigen::Vector3d& v, float wall_x_m) {
+// A Navigator after one frame of a wall wall_x_m ahead, seen from the origin moving at v. With
+// `tracks` the planner is the oracle, handed those tracks with the frame.
+std::unique_ptr<Navigator> AfterOneFrame(double lead_s, const Eigen::Vector3d& v, float wall_x_m,
+                                         const std::vector<TrackedObstacle>* tracks = nullptr) {
   NavigatorOptions o;
   o.front_end_lead_s = lead_s;
+  if (tracks != nullptr) o.planner = Planner::kDynIpcOracle;
   auto nav = std::make_unique<Navigator>(o);
   nav->SetGoal({10.0, 3.0, 1.5});
   Odometry odom = At(0.0);
   odom.v_WB_W = v;
   EXPECT_TRUE(nav->OnOdometry(odom).ok());
-  EXPECT_TRUE(nav->OnFrame(Wall(0.0, wall_x_m), Pose::FromXyzRpy({0.0, 0.0, 1.5}, 0.0, 0.0, 0.0)).ok());
+  const PointCloud wall = Wall(0.0, wall_x_m);
+  const std::vector<std::uint8_t> all_static(wall.size(), 0);
+  EXPECT_TRUE(nav->OnFrame(wall, Pose::FromXyzRpy({0.0, 0.0, 1.5}, 0.0, 0.0, 0.0), tracks ? &all_static : nullptr, tracks)
+                  .ok());
   return nav;
 }
 
@@ -163,6 +170,31 @@ TEST(SearchStart, ALeadIntoAnObstacleIsShortenedOrDropped) {
   }
 }
 
+TEST(SearchStart, NotWhileATrackIsNear) {
+  // A still object 3 m behind the vehicle and off its line: the lead segment is free of its
+  // sweep, but within 5 m of a track the search starts at the vehicle (the turn away from a
+  // moving object must start at once); 6 m away it is led again.
+  const Eigen::Vector3d p(0.0, 0.0, 1.5);
+  const Eigen::Vector3d v(3.0, 0.0, 0.0);
+  const auto track_at = [](const Eigen::Vector3d& c) {
+    TrackedObstacle t;
+    t.box.center_W = c;
+    t.box.half_size = Eigen::Vector3d::Constant(0.2);
+    t.prediction.coeffs[0] = c;
+    return std::vector<TrackedObstacle>{t};
+  };
+  const std::vector<TrackedObstacle> near = track_at({-3.0, -0.5, 1.5});
+  const std::vector<TrackedObstacle> far = track_at({-6.0, -0.5, 1.5});
+  const plan::Path with_near = AfterOneFrame(0.3, v, 4.0F, &near)->path();
+  const plan::Path with_far = AfterOneFrame(0.3, v, 4.0F, &far)->path();
+  ASSERT_GE(with_near.size(), 2u);
+  ASSERT_GE(with_far.size(), 3u);
+  EXPECT_EQ(with_near[0], p);
+  EXPECT_FALSE(with_near[1].isApprox(p + 0.3 * v, 1e-6)) << with_near[1].transpose();
+  EXPECT_EQ(with_far[0], p);
+  EXPECT_TRUE(with_far[1].isApprox(p + 0.3 * v, 1e-12)) << with_far[1].transpose();
+}
+
 TEST(SearchStart, TheLeadTimeIsValidated) {
   NavigatorOptions o;
   o.front_end_lead_s = -0.1;
@@ -171,6 +203,8 @@ TEST(SearchStart, TheLeadTimeIsValidated) {
   EXPECT_TRUE(Mentions(o.Validate(), "front_end_lead_s"));
   o.front_end_lead_s = 0.0;
   EXPECT_TRUE(o.Validate().ok());
+  o.front_end_lead_track_range_m = -1.0;
+  EXPECT_TRUE(Mentions(o.Validate(), "front_end_lead_track_range_m"));
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -54,9 +54,11 @@ struct NavigatorOptions {
   int reference_lead_steps = 1;         // reference n is the path point at t + n dt (docs/system.md); spec 40 reads 0
   // The A* search starts where the velocity takes the vehicle in this time (half or a quarter of
   // it when that segment is blocked), and the path runs from the vehicle through that point: a
-  // path that turns away at the vehicle's position is one it cannot fly at speed. 0: from the
-  // position (docs/system.md). Ours.
+  // path that turns away at the vehicle's position is one it cannot fly at speed. Not while a
+  // track is within front_end_lead_track_range_m: then the turn away from it must start at
+  // once. 0: from the position (docs/system.md). Ours.
   double front_end_lead_s = 0.2;
+  double front_end_lead_track_range_m = 5.0;
   double retry_period_s = 0.2;          // after a failed search, retry at most this often; our choice
   double yaw_rate_max_radps = 2.0;      // yaw follows the path at most this fast; our choice
   // With a camera (the detector preset's view is a pinhole), the yaw also looks at a track that
