@@ -68,7 +68,7 @@ Status NavigatorOptions::Validate() const {
        check::Positive("max_thrust_n", max_thrust_n), check::Positive("max_body_rate_radps", max_body_rate_radps),
        check::NonNegative("goal_tolerance_m", goal_tolerance_m), check::NonNegative("replan_period_s", replan_period_s),
        check::NonNegative("retry_period_s", retry_period_s),
-       check::InRange("front_end_lead_s", front_end_lead_s, 0.0, 2.0),
+       check::InRange("front_end_lead_s", front_end_lead_s, 0.0, 2.0),  // beyond 2 s: past the map's 5 m ray range at speed
        check::NonNegative("front_end_lead_track_range_m", front_end_lead_track_range_m),
        check::InRange("reference_lead_steps", reference_lead_steps, 0, 10),
        check::InRange("corridor_retry_short_steps", corridor_retry_short_steps, 0, 1000),
@@ -284,8 +284,13 @@ void Navigator::FrontEnd(double t_s) {
   goal_changed_ = false;
   last_replan_s_ = t_s;
   ++stats_.replans;
-  const Eigen::Vector3d start = SearchStart(p, unknown);
+  Eigen::Vector3d start = SearchStart(p, unknown);
   astar_->Search(start, goal_W_, search_);
+  if (start != p && (search_.status != plan::SearchStatus::kFound || search_.start_snapped)) {
+    // No path from the led point, or the search moved it: from the vehicle after all.
+    start = p;
+    astar_->Search(start, goal_W_, search_);
+  }
   if (search_.status != plan::SearchStatus::kFound) {
     ++stats_.astar_failures;
     path_.clear();  // no safe path: the back end holds position
@@ -299,22 +304,27 @@ void Navigator::FrontEnd(double t_s) {
 Eigen::Vector3d Navigator::SearchStart(const Eigen::Vector3d& p_W, map::UnknownIs unknown) const {
   // Where the velocity takes the vehicle in the lead time, or in half or a quarter of it when
   // that segment is blocked; the position itself when all three are, when the vehicle is nearly
-  // still, or when a track is near. The point must be a cell of the search (in the window and
-  // the flight box).
+  // still, when the goal is no farther than the lead (the path would pass it and come back), or
+  // when a track's center is near. The point's cell must be one the search takes as it is (in
+  // the window, its center in the flight box).
   const double lead_s = options_.front_end_lead_s;
-  if (!(lead_s > 0.0) || !odom_.v_WB_W.allFinite()) return p_W;
+  // ipc has no tracks to tell where the turn must start at once, so it keeps IPC's front end.
+  if (!(lead_s > 0.0) || !odom_.v_WB_W.allFinite() || options_.planner == Planner::kIpc) return p_W;
   // Near a moving object the turn away from it must start at once.
   for (const TrackedObstacle& tr : tracks_) {
     if ((tr.box.center_W - p_W).norm() < options_.front_end_lead_track_range_m) return p_W;
   }
+  const double to_goal = (goal_W_ - p_W).norm();
   const plan::SearchOptions& so = options_.search;
   for (const double f : {1.0, 0.5, 0.25}) {
     const Eigen::Vector3d q = p_W + odom_.v_WB_W * (lead_s * f);
-    if ((q - p_W).norm() < options_.map.resolution_m) break;
-    const bool in_box = (q.array() >= so.bounds_min_m.array()).all() && (q.array() <= so.bounds_max_m.array()).all();
-    if (in_box && map_->InWindow(map_->CellOf(q)) && !map_->Blocked(q, unknown) && map_->LineOfSight(p_W, q, unknown)) {
-      return q;
-    }
+    const double lead_m = (q - p_W).norm();
+    if (lead_m < options_.map.resolution_m) break;
+    if (to_goal <= lead_m + options_.goal_tolerance_m) continue;
+    const map::OccupancyMap::Cell c = map_->CellOf(q);
+    const Eigen::Vector3d center = map_->CellCenter(c);
+    const bool in_box = (center.array() >= so.bounds_min_m.array()).all() && (center.array() <= so.bounds_max_m.array()).all();
+    if (in_box && map_->InWindow(c) && !map_->Blocked(q, unknown) && map_->LineOfSight(p_W, q, unknown)) return q;
   }
   return p_W;
 }

@@ -119,63 +119,97 @@ TEST(NavigatorInput, TheBackEndNeverEmitsANonFiniteCommand) {
 
 // A Navigator after one frame of a wall wall_x_m ahead, seen from the origin moving at v. With
 // `tracks` the planner is the oracle, handed those tracks with the frame.
-std::unique_ptr<Navigator> AfterOneFrame(double lead_s, const Eigen::Vector3d& v, float wall_x_m,
-                                         const std::vector<TrackedObstacle>* tracks = nullptr) {
+struct OneFrame {
+  double lead_s = 0.3;
+  Eigen::Vector3d v = Eigen::Vector3d(3.0, 0.0, 0.0);
+  float wall_x_m = 4.0F;
+  Eigen::Vector3d goal = Eigen::Vector3d(10.0, 3.0, 1.5);
+  Planner planner = Planner::kDynIpc;
+  const std::vector<TrackedObstacle>* tracks = nullptr;
+};
+
+std::unique_ptr<Navigator> AfterOneFrame(const OneFrame& f) {
   NavigatorOptions o;
-  o.front_end_lead_s = lead_s;
-  if (tracks != nullptr) o.planner = Planner::kDynIpcOracle;
+  o.front_end_lead_s = f.lead_s;
+  o.planner = f.tracks != nullptr ? Planner::kDynIpcOracle : f.planner;
   auto nav = std::make_unique<Navigator>(o);
-  nav->SetGoal({10.0, 3.0, 1.5});
+  nav->SetGoal(f.goal);
   Odometry odom = At(0.0);
-  odom.v_WB_W = v;
+  odom.v_WB_W = f.v;
   EXPECT_TRUE(nav->OnOdometry(odom).ok());
-  const PointCloud wall = Wall(0.0, wall_x_m);
+  const PointCloud wall = Wall(0.0, f.wall_x_m);
   const std::vector<std::uint8_t> all_static(wall.size(), 0);
-  EXPECT_TRUE(nav->OnFrame(wall, Pose::FromXyzRpy({0.0, 0.0, 1.5}, 0.0, 0.0, 0.0), tracks ? &all_static : nullptr, tracks)
-                  .ok());
+  const Pose T_WS = Pose::FromXyzRpy({0.0, 0.0, 1.5}, 0.0, 0.0, 0.0);
+  EXPECT_TRUE(nav->OnFrame(wall, T_WS, f.tracks != nullptr ? &all_static : nullptr, f.tracks).ok());
   return nav;
 }
 
-plan::Path PathAfterOneFrame(double lead_s, const Eigen::Vector3d& v, float wall_x_m) {
-  return AfterOneFrame(lead_s, v, wall_x_m)->path();
-}
+plan::Path PathAfterOneFrame(const OneFrame& f) { return AfterOneFrame(f)->path(); }
+
+const Eigen::Vector3d kP(0.0, 0.0, 1.5);  // the vehicle
 
 TEST(SearchStart, ThePathRunsFromTheVehicleThroughWhereItsVelocityTakesIt) {
-  const Eigen::Vector3d p(0.0, 0.0, 1.5);
-  const Eigen::Vector3d v(3.0, 0.0, 0.0);
-  const plan::Path led = PathAfterOneFrame(0.3, v, 4.0F);
+  OneFrame f;
+  const plan::Path led = PathAfterOneFrame(f);
   ASSERT_GE(led.size(), 3u);
-  EXPECT_EQ(led[0], p);
-  EXPECT_TRUE(led[1].isApprox(p + 0.3 * v, 1e-12)) << led[1].transpose();
+  EXPECT_EQ(led[0], kP);
+  EXPECT_TRUE(led[1].isApprox(kP + 0.3 * f.v, 1e-12)) << led[1].transpose();
   // Without the lead the search starts at the vehicle and turns towards the goal at once.
-  const plan::Path from_p = PathAfterOneFrame(0.0, v, 4.0F);
+  f.lead_s = 0.0;
+  const plan::Path from_p = PathAfterOneFrame(f);
   ASSERT_GE(from_p.size(), 2u);
-  EXPECT_EQ(from_p[0], p);
+  EXPECT_EQ(from_p[0], kP);
   EXPECT_GT(from_p[1].y(), 0.1) << "the goal lies to the left";
-  // A vehicle at rest: no lead.
-  EXPECT_EQ(PathAfterOneFrame(0.3, Eigen::Vector3d::Zero(), 4.0F), from_p);
+  // A vehicle at rest, and the ipc baseline: no lead.
+  f.lead_s = 0.3;
+  f.v.setZero();
+  EXPECT_EQ(PathAfterOneFrame(f), from_p);
+  f.v = Eigen::Vector3d(3.0, 0.0, 0.0);
+  f.planner = Planner::kIpc;
+  const plan::Path ipc = PathAfterOneFrame(f);
+  ASSERT_GE(ipc.size(), 2u);
+  EXPECT_FALSE(ipc[1].isApprox(kP + 0.3 * f.v, 1e-6)) << ipc[1].transpose();
 }
 
 TEST(SearchStart, ALeadIntoAnObstacleIsShortenedOrDropped) {
-  const Eigen::Vector3d p(0.0, 0.0, 1.5);
-  const Eigen::Vector3d v(3.0, 0.0, 0.0);
-  for (const float wall_x : {0.6F, 0.9F, 1.2F}) {
-    const auto nav = AfterOneFrame(0.3, v, wall_x);
+  // The lead points are 0.9, 0.45 and 0.225 m ahead; the wall's cell and the cells whose centers
+  // lie within d_rad = 0.3 m of its center are blocked (walls placed mid-cell, away from edges).
+  struct Case {
+    float wall_x;
+    double fraction;  // of the lead taken; 0: none (the search starts at the vehicle)
+  };
+  for (const Case c : {Case{1.45F, 1.0}, Case{1.05F, 0.5}, Case{0.65F, 0.25}, Case{0.45F, 0.0}}) {
+    OneFrame f;
+    f.wall_x_m = c.wall_x;
+    const auto nav = AfterOneFrame(f);
     const plan::Path& path = nav->path();
-    ASSERT_GE(path.size(), 2u) << wall_x;
-    EXPECT_EQ(path[0], p);
-    // No segment crosses the wall or its inflation: the lead (0.9 m) stopped short of it.
-    EXPECT_TRUE(plan::CheckPath(nav->map(), path, 0.0, nav->options().search.unknown()).free) << wall_x;
-    EXPECT_LT(path[1].x(), wall_x - 0.3) << wall_x;
+    ASSERT_GE(path.size(), 2u) << c.wall_x;
+    EXPECT_EQ(path[0], kP);
+    // No segment crosses the wall or its inflation.
+    EXPECT_TRUE(plan::CheckPath(nav->map(), path, 0.0, nav->options().search.unknown()).free) << c.wall_x;
+    for (const double g : {1.0, 0.5, 0.25}) {
+      const bool taken = path[1].isApprox(kP + 0.3 * g * f.v, 1e-9);
+      EXPECT_EQ(taken, g == c.fraction) << "wall at " << c.wall_x << ", lead fraction " << g << ": "
+                                        << path[1].transpose();
+    }
   }
+}
+
+TEST(SearchStart, NoLeadPastANearGoal) {
+  // The goal 0.5 m ahead: each lead would end past it (within the goal tolerance), so the
+  // path runs from the vehicle straight to the goal and never beyond it.
+  OneFrame f;
+  f.goal = Eigen::Vector3d(0.5, 0.0, 1.5);
+  const plan::Path path = PathAfterOneFrame(f);
+  ASSERT_GE(path.size(), 2u);
+  EXPECT_EQ(path[0], kP);
+  for (const Eigen::Vector3d& q : path) EXPECT_LE(q.x(), 0.5 + 1e-9) << q.transpose();
 }
 
 TEST(SearchStart, NotWhileATrackIsNear) {
   // A still object 3 m behind the vehicle and off its line: the lead segment is free of its
   // sweep, but within 5 m of a track the search starts at the vehicle (the turn away from a
   // moving object must start at once); 6 m away it is led again.
-  const Eigen::Vector3d p(0.0, 0.0, 1.5);
-  const Eigen::Vector3d v(3.0, 0.0, 0.0);
   const auto track_at = [](const Eigen::Vector3d& c) {
     TrackedObstacle t;
     t.box.center_W = c;
@@ -185,14 +219,17 @@ TEST(SearchStart, NotWhileATrackIsNear) {
   };
   const std::vector<TrackedObstacle> near = track_at({-3.0, -0.5, 1.5});
   const std::vector<TrackedObstacle> far = track_at({-6.0, -0.5, 1.5});
-  const plan::Path with_near = AfterOneFrame(0.3, v, 4.0F, &near)->path();
-  const plan::Path with_far = AfterOneFrame(0.3, v, 4.0F, &far)->path();
+  OneFrame f;
+  f.tracks = &near;
+  const plan::Path with_near = PathAfterOneFrame(f);
+  f.tracks = &far;
+  const plan::Path with_far = PathAfterOneFrame(f);
   ASSERT_GE(with_near.size(), 2u);
   ASSERT_GE(with_far.size(), 3u);
-  EXPECT_EQ(with_near[0], p);
-  EXPECT_FALSE(with_near[1].isApprox(p + 0.3 * v, 1e-6)) << with_near[1].transpose();
-  EXPECT_EQ(with_far[0], p);
-  EXPECT_TRUE(with_far[1].isApprox(p + 0.3 * v, 1e-12)) << with_far[1].transpose();
+  EXPECT_EQ(with_near[0], kP);
+  EXPECT_FALSE(with_near[1].isApprox(kP + 0.3 * f.v, 1e-6)) << with_near[1].transpose();
+  EXPECT_EQ(with_far[0], kP);
+  EXPECT_TRUE(with_far[1].isApprox(kP + 0.3 * f.v, 1e-12)) << with_far[1].transpose();
 }
 
 TEST(SearchStart, TheLeadTimeIsValidated) {

@@ -52,12 +52,14 @@ struct NavigatorOptions {
   double goal_tolerance_m = 0.5;        // at the goal the reference is the goal itself
   double replan_period_s = 0.0;         // also replan at least this often (0: only when needed); our choice
   int reference_lead_steps = 1;         // reference n is the path point at t + n dt (docs/system.md); spec 40 reads 0
-  // The A* search starts where the velocity takes the vehicle in this time (half or a quarter of
-  // it when that segment is blocked), and the path runs from the vehicle through that point: a
-  // path that turns away at the vehicle's position is one it cannot fly at speed. Not while a
-  // track is within front_end_lead_track_range_m: then the turn away from it must start at
-  // once. 0: from the position (docs/system.md). Ours.
+  // The A* search starts where the velocity takes the vehicle in front_end_lead_s (half or a
+  // quarter of it when that segment is blocked), and the path runs from the vehicle through that
+  // point: a path that turns away at the vehicle's position is one it cannot fly at speed. 0:
+  // from the position. Not for ipc, nor within the goal's distance (docs/system.md). Ours;
+  // 0.2 s measured against 0.3 s and none (docs/system.md).
   double front_end_lead_s = 0.2;
+  // No lead while a track's center is within this distance [m]: then the turn away from it must
+  // start at once. Ours; measured (docs/system.md).
   double front_end_lead_track_range_m = 5.0;
   double retry_period_s = 0.2;          // after a failed search, retry at most this often; our choice
   double yaw_rate_max_radps = 2.0;      // yaw follows the path at most this fast; our choice
