@@ -286,8 +286,12 @@ void Navigator::FrontEnd(double t_s) {
   ++stats_.replans;
   Eigen::Vector3d start = SearchStart(p, unknown);
   astar_->Search(start, goal_W_, search_);
-  if (start != p && (search_.status != plan::SearchStatus::kFound || search_.start_snapped)) {
-    // No path from the led point, or the search moved it: from the vehicle after all.
+  const bool start_failed = search_.start_snapped || search_.status == plan::SearchStatus::kStartBlocked ||
+                            search_.status == plan::SearchStatus::kInvalidInput;
+  if (start != p && start_failed) {
+    // The search moved the led point or could not start there: from the vehicle after all. (No
+    // path or an exhausted budget from the led point would mostly repeat from p, at the price of
+    // a whole window's search.) SearchStart's checks make this a guard: no test reaches it.
     start = p;
     astar_->Search(start, goal_W_, search_);
   }

@@ -173,7 +173,7 @@ TEST(SearchStart, ThePathRunsFromTheVehicleThroughWhereItsVelocityTakesIt) {
 
 TEST(SearchStart, ALeadIntoAnObstacleIsShortenedOrDropped) {
   // The lead points are 0.9, 0.45 and 0.225 m ahead; the wall's cell and the cells whose centers
-  // lie within d_rad = 0.3 m of its center are blocked (walls placed mid-cell, away from edges).
+  // lie within d_rad = 0.3 m of its center are blocked (walls placed mid-cell along x).
   struct Case {
     float wall_x;
     double fraction;  // of the lead taken; 0: none (the search starts at the vehicle)
@@ -196,14 +196,18 @@ TEST(SearchStart, ALeadIntoAnObstacleIsShortenedOrDropped) {
 }
 
 TEST(SearchStart, NoLeadPastANearGoal) {
-  // The goal 0.5 m ahead: each lead would end past it (within the goal tolerance), so the
-  // path runs from the vehicle straight to the goal and never beyond it.
-  OneFrame f;
-  f.goal = Eigen::Vector3d(0.5, 0.0, 1.5);
-  const plan::Path path = PathAfterOneFrame(f);
-  ASSERT_GE(path.size(), 2u);
-  EXPECT_EQ(path[0], kP);
-  for (const Eigen::Vector3d& q : path) EXPECT_LE(q.x(), 0.5 + 1e-9) << q.transpose();
+  // A lead must end short of the goal by more than the goal tolerance (0.5 m), or the path would
+  // pass the goal and come back. Goal 0.8 m ahead: the 0.9 and 0.45 m leads are skipped, the
+  // 0.225 m one is taken. Goal 0.5 m ahead: none is, and the path runs from the vehicle.
+  for (const double goal_x : {0.8, 0.5}) {
+    OneFrame f;
+    f.goal = Eigen::Vector3d(goal_x, 0.0, 1.5);
+    const plan::Path path = PathAfterOneFrame(f);
+    ASSERT_GE(path.size(), 2u) << goal_x;
+    EXPECT_EQ(path[0], kP);
+    EXPECT_EQ(path[1].isApprox(kP + 0.075 * f.v, 1e-9), goal_x == 0.8) << goal_x << ": " << path[1].transpose();
+    for (const Eigen::Vector3d& q : path) EXPECT_LE(q.x(), goal_x + 1e-9) << q.transpose();
+  }
 }
 
 TEST(SearchStart, NotWhileATrackIsNear) {
