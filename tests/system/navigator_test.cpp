@@ -39,6 +39,13 @@ PointCloud Wall(double stamp_s, float x_m = 4.0F) {
 
 bool Finite(const RateThrustCommand& c) { return c.AllFinite(); }
 
+TrackedObstacle BoxTrack(const Eigen::Vector3d& c_W, const Eigen::Vector3d& half) {
+  TrackedObstacle t;
+  t.box.center_W = c_W;
+  t.box.half_size = half;
+  return t;
+}
+
 TEST(NavigatorInput, BadOdometryIsRefusedAndChangesNothing) {
   Navigator nav(NavigatorOptions{});
   nav.SetGoal({10.0, 0.0, 1.5});
@@ -215,9 +222,7 @@ TEST(SearchStart, NotWhileATrackIsNear) {
   // sweep, but within 5 m of a track the search starts at the vehicle (the turn away from a
   // moving object must start at once); 6 m away it is led again.
   const auto track_at = [](const Eigen::Vector3d& c) {
-    TrackedObstacle t;
-    t.box.center_W = c;
-    t.box.half_size = Eigen::Vector3d::Constant(0.2);
+    TrackedObstacle t = BoxTrack(c, Eigen::Vector3d::Constant(0.2));
     t.prediction.coeffs[0] = c;
     return std::vector<TrackedObstacle>{t};
   };
@@ -298,13 +303,6 @@ TEST(LookDirection, TurnsToTheBisectorTowardsTheNearestTrackThatLeftTheView) {
 
 // ---------------------------------------------------------------------------------------------
 // Avoidance rows: half-spaces that keep one MPC step out of the predicted tracks.
-
-TrackedObstacle BoxTrack(const Eigen::Vector3d& c_W, const Eigen::Vector3d& half) {
-  TrackedObstacle t;
-  t.box.center_W = c_W;
-  t.box.half_size = half;
-  return t;
-}
 
 bool Inside(const control::HalfSpace& h, const Eigen::Vector3d& x) { return h.n.dot(x) <= h.d + 1e-12; }
 
