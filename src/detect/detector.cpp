@@ -298,6 +298,11 @@ DetectorOptions DetectorOptions::Preset(const std::string& name) {
     // Measured on flown forest_dynamic recordings (docs/detect.md): with the seen-static check,
     // growth adds tree and ground points more often than missed object points.
     o.grow = false;
+    // The reference's 0.5 m consistency tolerance is 25 sigma of the simulated unit's 2 cm
+    // noise; at 0.2 m fewer object points pass for the surfaces beside them (measured on the
+    // flown recordings, docs/detect.md; a 0.2 m occlusion margin as well labelled a turning
+    // sensor's static room).
+    o.map_cons_depth1_m = 0.2;
     return o;
   }
   if (name == "depth_camera") {
@@ -316,7 +321,6 @@ DetectorOptions DetectorOptions::Preset(const std::string& name) {
     o.max_points_per_image = 60000;
     o.min_range_m = 0.3;
     o.max_range_m = 10.0;
-    o.enter_max_m = 0.3;
     o.k_depth_per_m = 0.03;
     o.hold_suspects = true;  // measured: keeps undetected objects out of the static map (LiDAR: its sparse pixels make it harmful)
     o.static_persist_s = 0.5;  // measured on flown recordings (docs/detect.md); no gain on the Mid-360
@@ -326,7 +330,12 @@ DetectorOptions DetectorOptions::Preset(const std::string& name) {
     o.free_space_pinhole = true;
     o.free_hfov_deg = 87.0;
     o.free_vfov_deg = 58.0;
-    o.map_cons_depth1_m = 0.3;
+    // Test 1's margin and consistency tolerance grow with range like the noise. A fixed 0.3 m
+    // of consistency swallowed a sphere passing through a box near the camera, which bulges at
+    // most 0.4 m out of the face (measured on the flown recordings, docs/detect.md).
+    o.enter_max_m = 0.1;
+    o.map_cons_depth1_m = 0.05;  // + 0.02 d: 0.09 m at 2 m, 0.25 m at 10 m
+    o.map_cons_k_depth1 = 0.02;
     o.trust_ratio = 0.3;
     return o;
   }
@@ -396,6 +405,7 @@ Status DetectorOptions::Validate() const {
       NonNegative("persist_tol_m", persist_tol_m),
       InRange("occluded_map_thr1", occluded_map_thr1, 1, max_depth_images),
       NonNegative("map_cons_depth1_m", map_cons_depth1_m),
+      InRange("map_cons_k_depth1", map_cons_k_depth1, 0.0, 1.0),
       NonNegative("map_cons_rad1", map_cons_rad1),
       NonNegative("map_cons_dis1_m", map_cons_dis1_m),
       Positive("v_min2_mps", v_min2_mps),
@@ -867,6 +877,8 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
   const int free_thr1 = options_.free_votes1 > 0 ? options_.free_votes1 : thr1;
   const bool free_space = m.geo.free_range > 0.0F;
   const bool persistence = options_.static_persist_s > 0.0;
+  const auto cons_depth1 = static_cast<float>(options_.map_cons_depth1_m);
+  const auto cons_k_depth1 = static_cast<float>(options_.map_cons_k_depth1);
   // 2a. In input order: validity and world coordinates; the valid points, compacted (index j,
   // their slot in the frame's record), in the sensor frame for the projections.
   m.GrowScratch(n, std::max(n_views, 1));
@@ -966,7 +978,7 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
         // With persistence, a vote that only young static points would have stopped fires but
         // makes no suspect: holding such points out would repeat that cascade on new surfaces.
         const auto consistent = [&](bool persistent_only) {
-          return ConsistentWithStatic(m.geo, *v.img, px, static_cast<float>(options_.map_cons_depth1_m),
+          return ConsistentWithStatic(m.geo, *v.img, px, cons_depth1 + cons_k_depth1 * px.range_m,
                                       static_cast<float>(options_.map_cons_rad1),
                                       static_cast<float>(options_.map_cons_dis1_m), persistent_only);
         };

@@ -606,6 +606,91 @@ TEST(DetectorTest1, SphereCrossingInFrontOfAWallIsFoundByOcclusion) {
   EXPECT_LT(background.FrameRate(), 5e-3);
 }
 
+// A ball passing through a box near a static camera, as the spheres of paper_scene2 pass
+// through the boxes they meet: inside the box only its cap bulges out of the face, within
+// 0.3 m of it, next to face points at about its range. Counts the ball while its center is
+// inside the box's width (|y| < 0.7 m) and the box's points over the whole run.
+Counts BallThroughABox(const DetectorOptions& o, Counts& box) {
+  // The face is 2.5 m ahead, 2 m wide; the ball (radius 0.4 m) crosses at 2 m/s along y with
+  // its center 0.1 m inside the face, from y = -2.5 m at t = 0.7 s (after the warm-up); a wall
+  // 7 m ahead.
+  Scene scene;
+  scene.objects.push_back(Box(1, {7.25, 0.0, 1.5}, {0.25, 8.0, 1.5}));
+  scene.objects.push_back(Box(3, {3.0, 0.0, 1.5}, {0.5, 1.0, 1.5}));
+  scene.objects.push_back(Sphere(2, {2.6, -2.5 - 2.0 * 0.7, 1.0}, 0.4, {0.0, 2.0, 0.0}));
+  MovingPointDetector det(o);
+  Counts ball;
+  RunSequence(det, scene, Camera(), 30.0, 75, StaticPose({0.0, 0.0, 1.0}), 31,
+              [&](int, double t, const Frame& f, const FrameLabels& labels) {
+                const double y = -2.5 + 2.0 * (t - 0.7);
+                for (std::size_t i = 0; i < f.points.size(); ++i) {
+                  if (f.truth[i] == 2 && std::fabs(y) < 0.7) Add(ball, labels, i);
+                  if (f.truth[i] == 3) Add(box, labels, i);
+                }
+              });
+  return ball;
+}
+
+TEST(DetectorTest1, ABallPassingThroughABoxIsFoundWithRangeScaledTolerances) {
+  if (kSlowBuild) GTEST_SKIP() << kOptimizedOnly;
+  const DetectorOptions preset = DetectorOptions::Preset("depth_camera");
+  ASSERT_GT(preset.map_cons_k_depth1, 0.0);
+  DetectorOptions fixed = preset;  // the fixed tolerances the preset had before
+  fixed.enter_max_m = 0.3;
+  fixed.map_cons_depth1_m = 0.3;
+  fixed.map_cons_k_depth1 = 0.0;
+  Counts box, box_fixed;
+  const Counts ball = BallThroughABox(preset, box);
+  const Counts ball_fixed = BallThroughABox(fixed, box_fixed);
+  SCOPED_TRACE(Report("preset: ball " + Describe(ball) + "; box " + Describe(box) + " | fixed 0.3 m: ball " +
+                      Describe(ball_fixed) + "; box " + Describe(box_fixed)));
+  ASSERT_GT(ball.points, 3000);
+  ASSERT_GT(box.points, 50000);
+  // The fixed tolerance holds every point of the cap consistent with the face beside it.
+  EXPECT_LT(ball_fixed.FrameRate(), 0.1);
+  EXPECT_GT(ball.FrameRate(), 0.7);
+  EXPECT_LT(box.FrameRate(), 0.02);
+}
+
+// A ball (radius 0.3 m) crossing at 1.5 m/s just in front of a tree trunk (radius 0.15 m) 5 m
+// from a static mid360-like LiDAR, a wall 15 m away: in front of the trunk its points lie
+// within the consistency window of the trunk's points and up to 0.55 m nearer. Counts the ball
+// while its center is within 0.6 m of the trunk's axis in y.
+Counts BallPastATrunk(double map_cons_depth1_m, Counts& trunk) {
+  Scene scene;
+  scene.objects.push_back(Box(1, {15.25, 0.0, 1.5}, {0.25, 15.0, 1.5}));
+  scene.objects.push_back(Cylinder(3, {5.0, 0.0, 0.0}, 0.15, 3.0));
+  scene.objects.push_back(Sphere(2, {4.6, -3.0 - 1.5 * 1.0, 1.0}, 0.3, {0.0, 1.5, 0.0}));
+  DetectorOptions o = LidarOptions();
+  o.map_cons_depth1_m = map_cons_depth1_m;
+  MovingPointDetector det(o);
+  Counts ball;
+  RunSequence(det, scene, Lidar(), 10.0, 55, StaticPose({0.0, 0.0, 1.0}), 37,
+              [&](int, double t, const Frame& f, const FrameLabels& labels) {
+                const double y = -3.0 + 1.5 * (t - 1.0);
+                for (std::size_t i = 0; i < f.points.size(); ++i) {
+                  if (f.truth[i] == 2 && std::fabs(y) < 0.6) Add(ball, labels, i);
+                  if (f.truth[i] == 3) Add(trunk, labels, i);
+                }
+              });
+  return ball;
+}
+
+TEST(DetectorTest1, ABallPastATrunkIsFoundWithTheMid360Tolerance) {
+  if (kSlowBuild) GTEST_SKIP() << kOptimizedOnly;
+  const double preset = LidarOptions().map_cons_depth1_m;
+  Counts trunk, trunk_ref;
+  const Counts ball = BallPastATrunk(preset, trunk);
+  const Counts ball_ref = BallPastATrunk(0.5, trunk_ref);
+  SCOPED_TRACE(Report("preset: ball " + Describe(ball) + "; trunk " + Describe(trunk) + " | reference 0.5 m: ball " +
+                      Describe(ball_ref) + "; trunk " + Describe(trunk_ref)));
+  ASSERT_GT(ball.points, 500);
+  ASSERT_GT(trunk.points, 5000);
+  EXPECT_GT(ball.FrameRate(), 0.8);
+  EXPECT_LT(ball_ref.FrameRate(), ball.FrameRate() - 0.15) << "the reference's tolerance holds the ball to the trunk";
+  EXPECT_EQ(trunk.frame_dyn, 0);
+}
+
 // A ball brushing past a pillar: the frame-out box fill and growth must not take the
 // pillar with it; the pillar was seen static in the newest depth image at the same pixel and
 // range.
@@ -818,18 +903,20 @@ Counts AgainstTheSky(const DetectorOptions& o, const Scene& scene, const PoseAt&
   return c;
 }
 
-// The depth camera preset before free space got its own margin.
+// The depth camera preset with free space taking a surface's margin, 0.3 m + 0.03 d (the
+// preset's surface margin when free space got its own; 0.1 m + 0.03 d since 2026-12-24).
 DetectorOptions FreeSpaceAsASurface() {
   DetectorOptions o = DetectorOptions::Preset("depth_camera");
   o.free_margin_m = -1.0;
+  o.enter_max_m = 0.3;
   return o;
 }
 
 TEST(DetectorFreeSpace, ABallCrossingNearTheRangeIsFoundWithFreeSpaceItsOwnMargin) {
   if (kSlowBuild) GTEST_SKIP() << kOptimizedOnly;
   // A ball of radius 0.4 m crossing at 6 m/s with its center 9.8 m ahead: its front is 9.4-9.7
-  // m away, in front of the 10 m of free space by less than a surface's margin there (0.3 m +
-  // 0.03 * d = 0.58 m) but by more than the point's own noise (0.3 m: 3 sigma at 10 m).
+  // m away, in front of the 10 m of free space by less than FreeSpaceAsASurface's margin there
+  // (0.3 m + 0.03 * d = 0.58 m) but by more than the point's own noise (0.3 m: 3 sigma at 10 m).
   Scene scene;
   scene.ground = false;
   scene.objects.push_back(Sphere(2, {9.8, -4.0, 1.0}, 0.4, {0.0, 6.0, 0.0}));
@@ -1201,7 +1288,9 @@ TEST(DetectorFreeSpace, OneVoteAgainstFreeSpaceLeavesAWorldOfSurfacesAsItWas) {
   one.free_votes1 = 1;
   MovingPointDetector a(DetectorOptions::Preset("depth_camera"));
   MovingPointDetector b(one);
-  const Sensor sensor = Camera(80);
+  // The camera's full resolution: coarser rays leave depth-image pixels between them empty,
+  // and an empty pixel in view is free space.
+  const Sensor sensor = Camera();
   const PoseAt pose_at = [](double t) { return Pose::FromXyzRpy({1.5 * t, 0.0, 1.0}, 0.0, 0.0, 0.0); };
   std::mt19937 rng(43);
   FrameLabels la, lb;

@@ -22,13 +22,14 @@
 //     enter_max_m + k_depth_per_m * d), or the pixel has static points nearer than
 //     d - enter_min_m and farther than d + margin; an empty pixel uses its 3x3 neighbourhood.
 //     The image votes if p occludes it and is not consistent with its static map (a static
-//     point within the angular window max(cons_dis / d, cons_rad) and within cons_depth in
-//     range). Dynamic with at least occluded_map_thr1 votes, or free_votes1 votes of images
-//     whose background there is free space only. With static_persist_s > 0, a
-//     static point beyond the 3x3 pixels around p supports only if its surface had been seen
-//     that long at its place when captured (first-seen times are inherited from the newest
-//     image's static points at the same pixel and range), so an object stored static when first
-//     seen does not hide its own next points.
+//     point within the angular window max(cons_dis / d, cons_rad) and within
+//     map_cons_depth1_m + map_cons_k_depth1 * d in range). Dynamic with at least
+//     occluded_map_thr1 votes, or free_votes1 votes of images whose background there is free
+//     space only. With static_persist_s > 0, a static point beyond the 3x3 pixels around p
+//     supports only if its surface had been seen that long at its place when captured
+//     (first-seen times are inherited from the newest image's static points at the same pixel
+//     and range), so an object stored static when first seen does not hide its own next
+//     points.
 //  2. Moving away (recursive "occluded by"), newest image only: d is beyond the max range of
 //     its pixel by more than m = min(occ_depth2_m, v_min2 * dt); p is inconsistent with the
 //     static map; an occluder q within occ_hor2/occ_ver2 has range < d - m and is not an edge
@@ -136,6 +137,10 @@ struct DetectorOptions {
   int occluded_map_thr1 = 2;           // votes needed; reference
   bool neighbour_fallback = true;      // empty pixel: use its 3x3 neighbourhood; reference
   double map_cons_depth1_m = 0.5;      // static map consistency: range tolerance; reference map_cons_depth_thr1
+  // Growth of that tolerance with the point's range [m per m] (ours; 0: the reference's fixed
+  // tolerance). A depth camera's noise grows with range, so a tolerance that holds far off
+  // swallows a near object passing just in front of a surface (depth camera preset).
+  double map_cons_k_depth1 = 0.0;
   double map_cons_rad1 = 0.01;         // minimum angular half window; reference map_cons_hor_thr1
   double map_cons_dis1_m = 0.2;        // window half width as a metric size at the point's range; reference map_cons_hor_dis1
   // Test 2: moving away along the beam.
@@ -239,6 +244,7 @@ struct DetectorOptions {
     v("occluded_map_thr1", s.occluded_map_thr1, "-", "test 1: depth images that must be occluded");
     v("neighbour_fallback", s.neighbour_fallback, "-", "test 1: an empty pixel uses its 3x3 neighbourhood");
     v("map_cons_depth1_m", s.map_cons_depth1_m, "m", "test 1: static-map consistency range tolerance");
+    v("map_cons_k_depth1", s.map_cons_k_depth1, "m/m", "test 1: growth of the consistency range tolerance with range");
     v("map_cons_rad1", s.map_cons_rad1, "rad", "test 1: static-map consistency minimum half window");
     v("map_cons_dis1_m", s.map_cons_dis1_m, "m", "test 1: static-map consistency half window as a size at the range");
     v("v_min2_mps", s.v_min2_mps, "m/s", "test 2: slowest receding speed detected");
