@@ -330,12 +330,13 @@ DetectorOptions DetectorOptions::Preset(const std::string& name) {
     o.free_space_pinhole = true;
     o.free_hfov_deg = 87.0;
     o.free_vfov_deg = 58.0;
-    // Test 1's margin and consistency tolerance grow with range like the noise. A fixed 0.3 m
-    // of consistency swallowed a sphere passing through a box near the camera, which bulges at
-    // most 0.4 m out of the face (measured on the flown recordings, docs/detect.md).
+    // Test 1's margin and consistency tolerance, small near and growing with range (tuned on
+    // the flown recordings, docs/detect.md). A sphere passing through a box near the camera
+    // bulges at most 0.4 m out of the face: the 0.3 m + 0.03 d margin and the fixed 0.3 m
+    // tolerance before both lost it.
     o.enter_max_m = 0.1;
     o.map_cons_depth1_m = 0.05;  // + 0.02 d: 0.09 m at 2 m, 0.25 m at 10 m
-    o.map_cons_k_depth1 = 0.02;
+    o.map_cons_depth1_per_m = 0.02;
     o.trust_ratio = 0.3;
     return o;
   }
@@ -405,7 +406,7 @@ Status DetectorOptions::Validate() const {
       NonNegative("persist_tol_m", persist_tol_m),
       InRange("occluded_map_thr1", occluded_map_thr1, 1, max_depth_images),
       NonNegative("map_cons_depth1_m", map_cons_depth1_m),
-      InRange("map_cons_k_depth1", map_cons_k_depth1, 0.0, 1.0),
+      InRange("map_cons_depth1_per_m", map_cons_depth1_per_m, 0.0, 1.0),
       NonNegative("map_cons_rad1", map_cons_rad1),
       NonNegative("map_cons_dis1_m", map_cons_dis1_m),
       Positive("v_min2_mps", v_min2_mps),
@@ -878,7 +879,7 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
   const bool free_space = m.geo.free_range > 0.0F;
   const bool persistence = options_.static_persist_s > 0.0;
   const auto cons_depth1 = static_cast<float>(options_.map_cons_depth1_m);
-  const auto cons_k_depth1 = static_cast<float>(options_.map_cons_k_depth1);
+  const auto cons_k_depth1 = static_cast<float>(options_.map_cons_depth1_per_m);
   // 2a. In input order: validity and world coordinates; the valid points, compacted (index j,
   // their slot in the frame's record), in the sensor frame for the projections.
   m.GrowScratch(n, std::max(n_views, 1));

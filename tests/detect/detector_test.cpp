@@ -608,8 +608,9 @@ TEST(DetectorTest1, SphereCrossingInFrontOfAWallIsFoundByOcclusion) {
 
 // A ball passing through a box near a static camera, as the spheres of paper_scene2 pass
 // through the boxes they meet: inside the box only its cap bulges out of the face, within
-// 0.3 m of it, next to face points at about its range. Counts the ball while its center is
-// inside the box's width (|y| < 0.7 m) and the box's points over the whole run.
+// 0.3 m of it, next to face points at about its range. Counts the ball while its cap lies
+// wholly on the face (|y| < 0.6 m: the cap's rim has a radius of 0.39 m, the face a half
+// width of 1 m) and the box's points over the whole run.
 Counts BallThroughABox(const DetectorOptions& o, Counts& box) {
   // The face is 2.5 m ahead, 2 m wide; the ball (radius 0.4 m) crosses at 2 m/s along y with
   // its center 0.1 m inside the face, from y = -2.5 m at t = 0.7 s (after the warm-up); a wall
@@ -624,36 +625,41 @@ Counts BallThroughABox(const DetectorOptions& o, Counts& box) {
               [&](int, double t, const Frame& f, const FrameLabels& labels) {
                 const double y = -2.5 + 2.0 * (t - 0.7);
                 for (std::size_t i = 0; i < f.points.size(); ++i) {
-                  if (f.truth[i] == 2 && std::fabs(y) < 0.7) Add(ball, labels, i);
+                  if (f.truth[i] == 2 && std::fabs(y) < 0.6) Add(ball, labels, i);
                   if (f.truth[i] == 3) Add(box, labels, i);
                 }
               });
   return ball;
 }
 
-TEST(DetectorTest1, ABallPassingThroughABoxIsFoundWithRangeScaledTolerances) {
+TEST(DetectorTest1, ABallPassingThroughABoxIsFoundWithTheCameraTolerances) {
   if (kSlowBuild) GTEST_SKIP() << kOptimizedOnly;
   const DetectorOptions preset = DetectorOptions::Preset("depth_camera");
-  ASSERT_GT(preset.map_cons_k_depth1, 0.0);
-  DetectorOptions fixed = preset;  // the fixed tolerances the preset had before
-  fixed.enter_max_m = 0.3;
-  fixed.map_cons_depth1_m = 0.3;
-  fixed.map_cons_k_depth1 = 0.0;
-  Counts box, box_fixed;
+  ASSERT_GT(preset.map_cons_depth1_per_m, 0.0);
+  // Each of the preset's two changes alone: the occlusion margin it had (0.3 m + 0.03 d, more
+  // than the cap's bulge) and the consistency tolerance it had (a fixed 0.3 m).
+  DetectorOptions old_margin = preset;
+  old_margin.enter_max_m = 0.3;
+  DetectorOptions old_tolerance = preset;
+  old_tolerance.map_cons_depth1_m = 0.3;
+  old_tolerance.map_cons_depth1_per_m = 0.0;
+  Counts box, box_margin, box_tolerance;
   const Counts ball = BallThroughABox(preset, box);
-  const Counts ball_fixed = BallThroughABox(fixed, box_fixed);
-  SCOPED_TRACE(Report("preset: ball " + Describe(ball) + "; box " + Describe(box) + " | fixed 0.3 m: ball " +
-                      Describe(ball_fixed) + "; box " + Describe(box_fixed)));
+  const Counts ball_margin = BallThroughABox(old_margin, box_margin);
+  const Counts ball_tolerance = BallThroughABox(old_tolerance, box_tolerance);
+  SCOPED_TRACE(Report("preset: ball " + Describe(ball) + "; box " + Describe(box) + " | old margin: ball " +
+                      Describe(ball_margin) + " | old tolerance: ball " + Describe(ball_tolerance)));
   ASSERT_GT(ball.points, 3000);
   ASSERT_GT(box.points, 50000);
-  // The fixed tolerance holds every point of the cap consistent with the face beside it.
-  EXPECT_LT(ball_fixed.FrameRate(), 0.1);
   EXPECT_GT(ball.FrameRate(), 0.7);
+  EXPECT_LT(ball_margin.FrameRate(), ball.FrameRate() - 0.3) << "the cap occludes the face by less than the margin";
+  EXPECT_LT(ball_tolerance.FrameRate(), ball.FrameRate() - 0.3) << "the cap is consistent with the face beside it";
   EXPECT_LT(box.FrameRate(), 0.02);
 }
 
-// A ball (radius 0.3 m) crossing at 1.5 m/s just in front of a tree trunk (radius 0.15 m) 5 m
-// from a static mid360-like LiDAR, a wall 15 m away: in front of the trunk its points lie
+// A ball (radius 0.3 m) crossing at 1.5 m/s and grazing through the front of a tree trunk
+// (radius 0.15 m) 5 m from a static mid360-like LiDAR, a wall 15 m away: in front of the
+// trunk its points lie
 // within the consistency window of the trunk's points and up to 0.55 m nearer. Counts the ball
 // while its center is within 0.6 m of the trunk's axis in y.
 Counts BallPastATrunk(double map_cons_depth1_m, Counts& trunk) {
@@ -678,9 +684,9 @@ Counts BallPastATrunk(double map_cons_depth1_m, Counts& trunk) {
 
 TEST(DetectorTest1, ABallPastATrunkIsFoundWithTheMid360Tolerance) {
   if (kSlowBuild) GTEST_SKIP() << kOptimizedOnly;
-  const double preset = LidarOptions().map_cons_depth1_m;
+  const double preset_tol_m = LidarOptions().map_cons_depth1_m;
   Counts trunk, trunk_ref;
-  const Counts ball = BallPastATrunk(preset, trunk);
+  const Counts ball = BallPastATrunk(preset_tol_m, trunk);
   const Counts ball_ref = BallPastATrunk(0.5, trunk_ref);
   SCOPED_TRACE(Report("preset: ball " + Describe(ball) + "; trunk " + Describe(trunk) + " | reference 0.5 m: ball " +
                       Describe(ball_ref) + "; trunk " + Describe(trunk_ref)));

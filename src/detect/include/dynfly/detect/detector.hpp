@@ -22,8 +22,8 @@
 //     enter_max_m + k_depth_per_m * d), or the pixel has static points nearer than
 //     d - enter_min_m and farther than d + margin; an empty pixel uses its 3x3 neighbourhood.
 //     The image votes if p occludes it and is not consistent with its static map (a static
-//     point within the angular window max(cons_dis / d, cons_rad) and within
-//     map_cons_depth1_m + map_cons_k_depth1 * d in range). Dynamic with at least
+//     point within the angular window max(map_cons_dis1_m / d, map_cons_rad1) and within
+//     map_cons_depth1_m + map_cons_depth1_per_m * d in range). Dynamic with at least
 //     occluded_map_thr1 votes, or free_votes1 votes of images whose background there is free
 //     space only. With static_persist_s > 0, a static point beyond the 3x3 pixels around p
 //     supports only if its surface had been seen that long at its place when captured
@@ -79,9 +79,10 @@
 
 namespace dynfly::detect {
 
-// Every threshold of the detector. The in-class defaults are the Mid-360 preset: the
-// reference code's Mid-360/Avia configuration where it has the value, our measurement where
-// noted. Angles in radians unless the name says deg.
+// Every threshold of the detector. The in-class defaults are the reference code's
+// Mid-360/Avia configuration where it has the value, our measurement where noted; the mid360
+// preset departs from them in the fields Preset() sets (free space, growth, test 1's
+// consistency tolerance). Angles in radians unless the name says deg.
 struct DetectorOptions {
   // Depth images.
   int max_depth_images = 5;            // ring length; reference Mid-360 config
@@ -140,7 +141,7 @@ struct DetectorOptions {
   // Growth of that tolerance with the point's range [m per m] (ours; 0: the reference's fixed
   // tolerance). A depth camera's noise grows with range, so a tolerance that holds far off
   // swallows a near object passing just in front of a surface (depth camera preset).
-  double map_cons_k_depth1 = 0.0;
+  double map_cons_depth1_per_m = 0.0;
   double map_cons_rad1 = 0.01;         // minimum angular half window; reference map_cons_hor_thr1
   double map_cons_dis1_m = 0.2;        // window half width as a metric size at the point's range; reference map_cons_hor_dis1
   // Test 2: moving away along the beam.
@@ -244,7 +245,8 @@ struct DetectorOptions {
     v("occluded_map_thr1", s.occluded_map_thr1, "-", "test 1: depth images that must be occluded");
     v("neighbour_fallback", s.neighbour_fallback, "-", "test 1: an empty pixel uses its 3x3 neighbourhood");
     v("map_cons_depth1_m", s.map_cons_depth1_m, "m", "test 1: static-map consistency range tolerance");
-    v("map_cons_k_depth1", s.map_cons_k_depth1, "m/m", "test 1: growth of the consistency range tolerance with range");
+    v("map_cons_depth1_per_m", s.map_cons_depth1_per_m, "m/m",
+      "test 1: growth of the consistency range tolerance with range");
     v("map_cons_rad1", s.map_cons_rad1, "rad", "test 1: static-map consistency minimum half window");
     v("map_cons_dis1_m", s.map_cons_dis1_m, "m", "test 1: static-map consistency half window as a size at the range");
     v("v_min2_mps", s.v_min2_mps, "m/s", "test 2: slowest receding speed detected");
