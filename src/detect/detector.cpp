@@ -879,7 +879,7 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
   const bool free_space = m.geo.free_range > 0.0F;
   const bool persistence = options_.static_persist_s > 0.0;
   const auto cons_depth1 = static_cast<float>(options_.map_cons_depth1_m);
-  const auto cons_k_depth1 = static_cast<float>(options_.map_cons_depth1_per_m);
+  const auto cons_depth1_per_m = static_cast<float>(options_.map_cons_depth1_per_m);
   // 2a. In input order: validity and world coordinates; the valid points, compacted (index j,
   // their slot in the frame's record), in the sensor frame for the projections.
   m.GrowScratch(n, std::max(n_views, 1));
@@ -979,7 +979,7 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
         // With persistence, a vote that only young static points would have stopped fires but
         // makes no suspect: holding such points out would repeat that cascade on new surfaces.
         const auto consistent = [&](bool persistent_only) {
-          return ConsistentWithStatic(m.geo, *v.img, px, cons_depth1 + cons_k_depth1 * px.range_m,
+          return ConsistentWithStatic(m.geo, *v.img, px, cons_depth1 + cons_depth1_per_m * px.range_m,
                                       static_cast<float>(options_.map_cons_rad1),
                                       static_cast<float>(options_.map_cons_dis1_m), persistent_only);
         };

@@ -659,9 +659,8 @@ TEST(DetectorTest1, ABallPassingThroughABoxIsFoundWithTheCameraTolerances) {
 
 // A ball (radius 0.3 m) crossing at 1.5 m/s and grazing through the front of a tree trunk
 // (radius 0.15 m) 5 m from a static mid360-like LiDAR, a wall 15 m away: in front of the
-// trunk its points lie
-// within the consistency window of the trunk's points and up to 0.55 m nearer. Counts the ball
-// while its center is within 0.6 m of the trunk's axis in y.
+// trunk its points lie within the consistency window of the trunk's points and up to 0.55 m
+// nearer. Counts the ball while its center is within 0.6 m of the trunk's axis in y.
 Counts BallPastATrunk(double map_cons_depth1_m, Counts& trunk) {
   Scene scene;
   scene.objects.push_back(Box(1, {15.25, 0.0, 1.5}, {0.25, 15.0, 1.5}));
