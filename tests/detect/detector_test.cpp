@@ -606,6 +606,26 @@ TEST(DetectorTest1, SphereCrossingInFrontOfAWallIsFoundByOcclusion) {
   EXPECT_LT(background.FrameRate(), 5e-3);
 }
 
+// Runs a detector with options `o` over `scene` from a sensor standing at (0, 0, 1) and counts
+// the ball (primitive 2) in the frames where ball_counted(t) holds and primitive 3 in the
+// frames from other_from_s on.
+Counts CountBallAndObject(const DetectorOptions& o, const Scene& scene, const Sensor& sensor, double rate_hz,
+                          int frames, std::uint32_t seed, const std::function<bool(double)>& ball_counted,
+                          double other_from_s, Counts& other) {
+  MovingPointDetector det(o);
+  Counts ball;
+  RunSequence(det, scene, sensor, rate_hz, frames, StaticPose({0.0, 0.0, 1.0}), seed,
+              [&](int, double t, const Frame& f, const FrameLabels& labels) {
+                const bool count_ball = ball_counted(t);
+                const bool count_other = t >= other_from_s;
+                for (std::size_t i = 0; i < f.points.size(); ++i) {
+                  if (count_ball && f.truth[i] == 2) Add(ball, labels, i);
+                  if (count_other && f.truth[i] == 3) Add(other, labels, i);
+                }
+              });
+  return ball;
+}
+
 // A ball passing through a box near a static camera, as the spheres of paper_scene2 pass
 // through the boxes they meet: inside the box only its cap bulges out of the face, within
 // 0.3 m of it, next to face points at about its range. Counts the ball while its cap lies
@@ -619,17 +639,8 @@ Counts BallThroughABox(const DetectorOptions& o, Counts& box) {
   scene.objects.push_back(Box(1, {7.25, 0.0, 1.5}, {0.25, 8.0, 1.5}));
   scene.objects.push_back(Box(3, {3.0, 0.0, 1.5}, {0.5, 1.0, 1.5}));
   scene.objects.push_back(Sphere(2, {2.6, -2.5 - 2.0 * 0.7, 1.0}, 0.4, {0.0, 2.0, 0.0}));
-  MovingPointDetector det(o);
-  Counts ball;
-  RunSequence(det, scene, Camera(), 30.0, 75, StaticPose({0.0, 0.0, 1.0}), 31,
-              [&](int, double t, const Frame& f, const FrameLabels& labels) {
-                const double y = -2.5 + 2.0 * (t - 0.7);
-                for (std::size_t i = 0; i < f.points.size(); ++i) {
-                  if (f.truth[i] == 2 && std::fabs(y) < 0.6) Add(ball, labels, i);
-                  if (f.truth[i] == 3) Add(box, labels, i);
-                }
-              });
-  return ball;
+  const auto cap_on_face = [](double t) { return std::fabs(-2.5 + 2.0 * (t - 0.7)) < 0.6; };
+  return CountBallAndObject(o, scene, Camera(), 30.0, 75, 31, cap_on_face, 0.0, box);
 }
 
 TEST(DetectorTest1, ABallPassingThroughABoxIsFoundWithTheCameraTolerances) {
@@ -668,17 +679,8 @@ Counts BallPastATrunk(double map_cons_depth1_m, Counts& trunk) {
   scene.objects.push_back(Sphere(2, {4.6, -3.0 - 1.5 * 1.0, 1.0}, 0.3, {0.0, 1.5, 0.0}));
   DetectorOptions o = LidarOptions();
   o.map_cons_depth1_m = map_cons_depth1_m;
-  MovingPointDetector det(o);
-  Counts ball;
-  RunSequence(det, scene, Lidar(), 10.0, 55, StaticPose({0.0, 0.0, 1.0}), 37,
-              [&](int, double t, const Frame& f, const FrameLabels& labels) {
-                const double y = -3.0 + 1.5 * (t - 1.0);
-                for (std::size_t i = 0; i < f.points.size(); ++i) {
-                  if (f.truth[i] == 2 && std::fabs(y) < 0.6) Add(ball, labels, i);
-                  if (f.truth[i] == 3) Add(trunk, labels, i);
-                }
-              });
-  return ball;
+  const auto near_trunk = [](double t) { return std::fabs(-3.0 + 1.5 * (t - 1.0)) < 0.6; };
+  return CountBallAndObject(o, scene, Lidar(), 10.0, 55, 37, near_trunk, 0.0, trunk);
 }
 
 TEST(DetectorTest1, ABallPastATrunkIsFoundWithTheMid360Tolerance) {
@@ -709,16 +711,9 @@ Counts PillarBeforeTheBall(double seen_static_tol_m, Counts& ball) {
   scene.objects.push_back(Sphere(2, {3.85, -4.2 - 3.0 * 0.8, 1.0}, 0.4, {0.0, 3.0, 0.0}));
   DetectorOptions o = DetectorOptions::Preset("depth_camera");
   o.seen_static_tol_m = seen_static_tol_m;
-  MovingPointDetector det(o);
   Counts pillar;
-  RunSequence(det, scene, Camera(), 30.0, 60, StaticPose({0.0, 0.0, 1.0}), 23,
-              [&](int, double t, const Frame& f, const FrameLabels& labels) {
-                if (t < 1.3) return;
-                for (std::size_t i = 0; i < f.points.size(); ++i) {
-                  if (f.truth[i] == 2) Add(ball, labels, i);
-                  if (f.truth[i] == 3) Add(pillar, labels, i);
-                }
-              });
+  ball = CountBallAndObject(
+      o, scene, Camera(), 30.0, 60, 23, [](double t) { return t >= 1.3; }, 1.3, pillar);
   return pillar;
 }
 
