@@ -77,9 +77,10 @@ void AddSceneCommands(CLI::App& app) {
       ->capture_default_str()
       ->check(CLI::IsMember({"straight", "flown"}));
   rec->add_option("--planner", args->planner,
-                  "With --path flown: the planner whose flight is recorded (dynipc-oracle, dynipc, ipc)")
+                  "With --path flown: the planner whose flight is recorded (dynipc-oracle, dynipc, ipc, "
+                  "dynipc-truth-labels)")
       ->capture_default_str()
-      ->check(CLI::IsMember({"dynipc-oracle", "dynipc", "ipc"}));
+      ->check(CLI::IsMember({"dynipc-oracle", "dynipc", "ipc", "dynipc-truth-labels"}));
   rec->callback([args] { RunRecord(*args); });
 
   CLI::App* list = app.add_subcommand("scenes", "List the built-in scenes");

@@ -60,7 +60,8 @@ void AddFlightCommands(CLI::App& app) {
   auto args = std::make_shared<RunArgs>();
   CLI::App* run = app.add_subcommand("run", "fly one closed-loop trial and write DIR/summary.json");
   run->add_option("scene", args->scene, "built-in scene name or YAML file (default: paper_scene1)");
-  run->add_option("--planner", args->planner, "dynipc, ipc or dynipc-oracle")->capture_default_str();
+  run->add_option("--planner", args->planner, "dynipc, ipc, dynipc-oracle or dynipc-truth-labels")
+      ->capture_default_str();
   run->add_option("--seed", args->seed, "trial seed (clutter, phases, noise)")->capture_default_str();
   run->add_option("--out", args->out, "output folder")->capture_default_str();
   run->add_option("--latency", args->latency, "none, measured, or a fixed delay in ms")->capture_default_str();
@@ -96,7 +97,8 @@ void AddFlightCommands(CLI::App& app) {
   CLI::App* bench_cmd = app.add_subcommand("bench", "closed-loop campaign: the paper's table, results.json, trials.csv, plots");
   bench_cmd->add_option("scenes", b->scenes, "scene names or YAML files")->required();
   bench_cmd->add_option("--trials", b->trials, "trials per scene and planner")->capture_default_str();
-  bench_cmd->add_option("--planners", b->planners, "comma-separated: dynipc, ipc, dynipc-oracle")->capture_default_str();
+  bench_cmd->add_option("--planners", b->planners, "comma-separated: dynipc, ipc, dynipc-oracle, dynipc-truth-labels")
+      ->capture_default_str();
   bench_cmd->add_option("--seed", b->seed, "trial i uses seed + i, the same for every planner")->capture_default_str();
   bench_cmd->add_option("--jobs", b->jobs, "trials run in parallel (threads)")->capture_default_str();
   bench_cmd->add_option("--out", b->out, "output folder")->capture_default_str();

@@ -105,6 +105,7 @@ TrialResult RunTrial(const sim::Scene& scene, const TrialOptions& options, const
   // Commands waiting for their application time (latency injection).
   std::deque<std::pair<double, RateThrustCommand>> pending;
   const bool oracle = options.planner == system::Planner::kDynIpcOracle;
+  const bool truth_labels = oracle || options.planner == system::Planner::kDynIpcTruthLabels;
   std::vector<std::uint8_t> truth_dynamic;
   double t = 0.0;
   const double period = options.control_period_s;
@@ -124,12 +125,13 @@ TrialResult RunTrial(const sim::Scene& scene, const TrialOptions& options, const
     bool had_frame = false;
     for (const sim::SensorFrame& f : events.frames) {
       std::vector<TrackedObstacle> truth_tracks;
-      if (oracle) {
+      if (truth_labels) {
         truth_dynamic.resize(f.truth.size());
         for (std::size_t i = 0; i < f.truth.size(); ++i) truth_dynamic[i] = f.truth[i].moving ? 1 : 0;
-        truth_tracks = TruthTracks(sim.world(), f.cloud.stamp_s);
       }
-      const Status s = nav.OnFrame(f.cloud, f.T_WS, oracle ? &truth_dynamic : nullptr, oracle ? &truth_tracks : nullptr);
+      if (oracle) truth_tracks = TruthTracks(sim.world(), f.cloud.stamp_s);
+      const Status s =
+          nav.OnFrame(f.cloud, f.T_WS, truth_labels ? &truth_dynamic : nullptr, oracle ? &truth_tracks : nullptr);
       if (!s.ok()) continue;
       const system::StageTimes& ft = nav.frame_times();
       r.times.detect.push_back(ft.detect_ms);

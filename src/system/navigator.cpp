@@ -15,6 +15,8 @@ const char* ToString(Planner p) {
     case Planner::kDynIpc: return "dynipc";
     case Planner::kIpc: return "ipc";
     case Planner::kDynIpcOracle: return "dynipc-oracle";
+    case Planner::kDynIpcTruthLabels:
+      return "dynipc-truth-labels";
   }
   return "unknown";
 }
@@ -55,7 +57,8 @@ Planner ParsePlanner(const std::string& name) {
   if (name == "dynipc") return Planner::kDynIpc;
   if (name == "ipc") return Planner::kIpc;
   if (name == "dynipc-oracle") return Planner::kDynIpcOracle;
-  throw Error("unknown planner '" + name + "' (dynipc, ipc, dynipc-oracle)");
+  if (name == "dynipc-truth-labels") return Planner::kDynIpcTruthLabels;
+  throw Error("unknown planner '" + name + "' (dynipc, ipc, dynipc-oracle, dynipc-truth-labels)");
 }
 
 Status NavigatorOptions::Validate() const {
@@ -203,8 +206,13 @@ Status Navigator::OnFrame(const PointCloud& cloud, const Pose& T_WS, const std::
   if (!T_WS.AllFinite()) return refuse(Status::Invalid("frame: non-finite sensor pose"));
   if (Status s = CheckUnitRotation(T_WS, "frame: the sensor pose"); !s.ok()) return refuse(s);
   const bool oracle = options_.planner == Planner::kDynIpcOracle;
+  const bool truth_labels = oracle || options_.planner == Planner::kDynIpcTruthLabels;
+  const bool own_tracks = options_.planner == Planner::kDynIpc || options_.planner == Planner::kDynIpcTruthLabels;
   if (oracle && (truth_dynamic == nullptr || truth_tracks == nullptr || truth_dynamic->size() != cloud.size())) {
     return refuse(Status::Invalid("dynipc-oracle needs per-point truth labels and true object states with every frame"));
+  }
+  if (truth_labels && !oracle && (truth_dynamic == nullptr || truth_dynamic->size() != cloud.size())) {
+    return refuse(Status::Invalid("dynipc-truth-labels needs per-point truth labels with every frame"));
   }
   frame_times_ = StageTimes{};
   const double t = cloud.stamp_s;
@@ -216,7 +224,7 @@ Status Navigator::OnFrame(const PointCloud& cloud, const Pose& T_WS, const std::
     const Status s = detector_->Detect(t, T_WS, cloud.points, frame_labels_);
     if (!s.ok()) return refuse(s);
     labels_ = frame_labels_.final_labels(options_.detector.frame_out);
-  } else if (oracle) {
+  } else if (truth_labels) {
     for (std::size_t i = 0; i < cloud.size(); ++i) labels_[i] = (*truth_dynamic)[i] ? PointLabel::kDynamic : PointLabel::kStatic;
   }
   frame_times_.detect_ms = timer.ElapsedMs();
@@ -234,7 +242,7 @@ Status Navigator::OnFrame(const PointCloud& cloud, const Pose& T_WS, const std::
 
   // Tracking and prediction.
   timer.Restart();
-  if (options_.planner == Planner::kDynIpc) {
+  if (own_tracks) {
     view_.T_WS = T_WS;
     view_.static_points_W = &static_W_;  // the occluders of objects coming out from behind them
     const Status s = tracker_->Update(t, dynamic_W_, &T_WS.p, &view_);

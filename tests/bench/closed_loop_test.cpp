@@ -4,6 +4,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <string>
 #include <utility>
 
 #include "dynfly/bench/campaign.hpp"
@@ -68,12 +69,18 @@ TEST(ClosedLoop, AvoidsASingleCrossingBall) {
   const sim::Scene scene = MakeScene(
       "ball", "moving:\n  - name: ball\n    shape: {type: sphere, radius: 0.3}\n"
               "    motion: {model: linear, start: [6, -5, 1.5], velocity: [0, 2, 0], start_time_s: 0.5}\n");
-  for (const char* planner : {"dynipc", "dynipc-oracle"}) {
+  for (const char* planner : {"dynipc", "dynipc-oracle", "dynipc-truth-labels"}) {
     TrialOptions o;
     o.planner = system::ParsePlanner(planner);
     const TrialResult r = RunTrial(scene, o);
     EXPECT_TRUE(r.success) << planner << ": " << r.reason;
     EXPECT_GT(r.min_moving_clearance_m, 0.25) << planner;
+    if (std::string(planner) == "dynipc-truth-labels") {
+      // The trial hands it the truth labels: every moving point labelled, nothing else.
+      EXPECT_GT(r.det_tp, 100U);
+      EXPECT_EQ(r.det_fp, 0U);
+      EXPECT_EQ(r.det_fn, 0U);
+    }
   }
 }
 

@@ -121,6 +121,59 @@ TEST(NavigatorInput, TheBackEndNeverEmitsANonFiniteCommand) {
   }
 }
 
+// dynipc-truth-labels: the frame's truth labels replace the detector, and our tracker, not the
+// truth, makes the tracks.
+TEST(TruthLabels, TheLabelsAreTheTruthAndTheTracksOurTrackers) {
+  NavigatorOptions o;
+  o.planner = ParsePlanner("dynipc-truth-labels");
+  EXPECT_STREQ(ToString(o.planner), "dynipc-truth-labels");
+  Navigator nav(o);
+  nav.SetGoal({10.0, 0.0, 1.5});
+  ASSERT_TRUE(nav.OnOdometry(At(0.0)).ok());
+  const Pose T_WS = Pose::FromXyzRpy({0.0, 0.0, 1.5}, 0.0, 0.0, 0.0);
+  // A 0.5 m cube of points 3 m ahead crossing at 2 m/s along y, in front of the wall 5 m ahead.
+  const auto frame = [&](int k, std::vector<std::uint8_t>& truth) {
+    PointCloud c = Wall(k / 30.0, 5.0F);
+    truth.assign(c.size(), 0);
+    const float y0 = -0.5F + 2.0F * static_cast<float>(k) / 30.0F;
+    for (int a = 0; a <= 10; ++a) {
+      for (int b = 0; b <= 10; ++b) {
+        c.points.push_back(Point{3.0F, y0 - 0.25F + 0.05F * a, -0.25F + 0.05F * b, 0.0F});
+        truth.push_back(1);
+      }
+    }
+    c.stamp_s = k / 30.0;
+    return c;
+  };
+  std::vector<std::uint8_t> truth;
+  PointCloud c = frame(0, truth);
+  EXPECT_TRUE(Mentions(nav.OnFrame(c, T_WS), "truth labels"));
+  std::vector<std::uint8_t> short_truth(truth.begin(), truth.end() - 1);
+  EXPECT_TRUE(Mentions(nav.OnFrame(c, T_WS, &short_truth), "truth labels"));
+  EXPECT_EQ(nav.stats().refused_frames, 2U);
+  const int confirm = o.tracker.confirm_detections;
+  for (int k = 0; k < 12; ++k) {
+    c = frame(k, truth);
+    ASSERT_TRUE(nav.OnOdometry(At(c.stamp_s)).ok());
+    ASSERT_TRUE(nav.OnFrame(c, T_WS, &truth).ok()) << nav.stats().last_error;
+    ASSERT_EQ(nav.last_labels().size(), truth.size());
+    for (std::size_t i = 0; i < truth.size(); ++i) {
+      ASSERT_EQ(nav.last_labels()[i] == PointLabel::kDynamic, truth[i] != 0) << "point " << i << " frame " << k;
+    }
+    // The oracle would have a track from the first frame; the tracker confirms after its count.
+    if (k + 1 < confirm) {
+      EXPECT_TRUE(nav.tracks().empty()) << "frame " << k;
+    }
+  }
+  ASSERT_EQ(nav.tracks().size(), 1U);
+  const TrackedObstacle& t = nav.tracks()[0];
+  const double y_now = -0.5 + 2.0 * 11.0 / 30.0;
+  EXPECT_NEAR(t.box.center_W.y(), y_now, 0.1);
+  EXPECT_NEAR(t.box.center_W.x(), 3.0, 0.4);  // the visible face, completed in depth
+  EXPECT_NEAR(t.v_W.y(), 2.0, 0.3);
+  EXPECT_NEAR(t.v_W.x(), 0.0, 0.3);
+}
+
 // ---------------------------------------------------------------------------------------------
 // Where the search starts: led along the velocity, the path still beginning at the vehicle.
 

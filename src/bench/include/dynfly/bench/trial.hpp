@@ -2,10 +2,11 @@
 //
 // Loop: the simulator advances one control period (10 ms) under the held command; the
 // odometry and sensor frames it produced go to the Navigator in time order (frames carry the
-// truth labels and object states only for dynipc-oracle); then the Navigator's 100 Hz tick
-// computes the next command. With latency injection the command computed at t is applied
-// from t + delay (fixed, or the measured compute time of the frame stages plus the tick);
-// measured latency makes a run depend on the machine, and the result says so.
+// truth labels and object states only for dynipc-oracle, the labels for dynipc-truth-labels);
+// then the Navigator's 100 Hz tick computes the next command. With latency injection the
+// command computed at t is applied from t + delay (fixed, or the measured compute time of the
+// frame stages plus the tick); measured latency makes a run depend on the machine, and the
+// result says so.
 // Metrics per trial: outcome and reason (the simulator's), flight time, maximum and mean
 // speed, path length, integrated squared jerk of the flown trajectory, minimum clearances to
 // static and moving obstacles (true geometry), per-stage compute times, the end-to-end

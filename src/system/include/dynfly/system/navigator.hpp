@@ -9,7 +9,10 @@
 //   ipc            IPC's original behaviour: no detection or tracking, every point goes into
 //                  the static layer, no dynamic layer, no dynamic cost;
 //   dynipc-oracle  the full planner fed with ground-truth labels and object states (the caller
-//                  passes them with the frame), to separate perception errors from planning ones.
+//                  passes them with the frame), to separate perception errors from planning ones;
+//   dynipc-truth-labels  dynipc with the detector replaced by ground-truth point labels (passed
+//                  with the frame) and the tracker kept: it separates the detector's errors from
+//                  the tracker's (ours, not in spec 40).
 // Never throws after construction: bad input is refused with a Status, and Tick always returns
 // a finite command within the vehicle's limits (a hover when nothing better is known).
 #pragma once
@@ -32,9 +35,10 @@
 
 namespace dynfly::system {
 
-enum class Planner : std::uint8_t { kDynIpc = 0, kIpc, kDynIpcOracle };
+enum class Planner : std::uint8_t { kDynIpc = 0, kIpc, kDynIpcOracle, kDynIpcTruthLabels };
 const char* ToString(Planner p);
-// "dynipc", "ipc", "dynipc-oracle"; throws dynfly::Error naming the value otherwise.
+// "dynipc", "ipc", "dynipc-oracle", "dynipc-truth-labels"; throws dynfly::Error naming the value
+// otherwise.
 Planner ParsePlanner(const std::string& name);
 
 struct NavigatorOptions {
@@ -142,7 +146,8 @@ class Navigator {
   Status OnOdometry(const Odometry& odom);
   // One sensor frame: points in S, T_WS the sensor pose at the stamp. For dynipc-oracle the
   // caller passes per-point truth labels (truth_dynamic, aligned with the points) and the true
-  // object states as tracks; the other planners ignore them.
+  // object states as tracks, for dynipc-truth-labels the labels alone; the other planners
+  // ignore them.
   Status OnFrame(const PointCloud& cloud, const Pose& T_WS, const std::vector<std::uint8_t>* truth_dynamic = nullptr,
                  const std::vector<TrackedObstacle>* truth_tracks = nullptr);
   // The 100 Hz back end at time t_s (>= the last odometry's time). Never throws.
