@@ -208,11 +208,19 @@ Status Navigator::OnFrame(const PointCloud& cloud, const Pose& T_WS, const std::
   const bool oracle = options_.planner == Planner::kDynIpcOracle;
   const bool truth_labels = oracle || options_.planner == Planner::kDynIpcTruthLabels;
   const bool own_tracks = options_.planner == Planner::kDynIpc || options_.planner == Planner::kDynIpcTruthLabels;
-  if (oracle && (truth_dynamic == nullptr || truth_tracks == nullptr || truth_dynamic->size() != cloud.size())) {
-    return refuse(Status::Invalid("dynipc-oracle needs per-point truth labels and true object states with every frame"));
-  }
-  if (truth_labels && !oracle && (truth_dynamic == nullptr || truth_dynamic->size() != cloud.size())) {
-    return refuse(Status::Invalid("dynipc-truth-labels needs per-point truth labels with every frame"));
+  if (truth_labels) {
+    const char* name = ToString(options_.planner);
+    if (truth_dynamic == nullptr) {
+      return refuse(Status::Invalid(std::string(name) + " needs per-point truth labels with every frame; none given"));
+    }
+    if (truth_dynamic->size() != cloud.size()) {
+      return refuse(Status::Invalid(std::string(name) + " needs a truth label per point: got " +
+                                    std::to_string(truth_dynamic->size()) + " for " + std::to_string(cloud.size()) +
+                                    " points"));
+    }
+    if (oracle && truth_tracks == nullptr) {
+      return refuse(Status::Invalid("dynipc-oracle needs the true object states with every frame; none given"));
+    }
   }
   frame_times_ = StageTimes{};
   const double t = cloud.stamp_s;

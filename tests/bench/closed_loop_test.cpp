@@ -2,6 +2,7 @@
 // simulator's ground truth. Small scenes, a small depth image, a few seconds each.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -72,14 +73,29 @@ TEST(ClosedLoop, AvoidsASingleCrossingBall) {
   for (const char* planner : {"dynipc", "dynipc-oracle", "dynipc-truth-labels"}) {
     TrialOptions o;
     o.planner = system::ParsePlanner(planner);
-    const TrialResult r = RunTrial(scene, o);
+    // Frames with moving points labelled but no track yet: the tracker confirming a new track.
+    int untracked = 0;
+    const TrialResult r = RunTrial(
+        scene, o,
+        [&](const sim::Simulator&, const system::Navigator& nav, const sim::SensorFrame* f, const RateThrustCommand*) {
+          if (f == nullptr) return;
+          const auto& labels = nav.last_labels();
+          const bool moving = std::find(labels.begin(), labels.end(), PointLabel::kDynamic) != labels.end();
+          untracked += moving && nav.tracks().empty() ? 1 : 0;
+        });
     EXPECT_TRUE(r.success) << planner << ": " << r.reason;
     EXPECT_GT(r.min_moving_clearance_m, 0.25) << planner;
+    EXPECT_EQ(r.nav.refused_frames, 0U) << planner;
     if (std::string(planner) == "dynipc-truth-labels") {
-      // The trial hands it the truth labels: every moving point labelled, nothing else.
+      // The trial hands it the truth labels: every moving point labelled, nothing else; and its
+      // tracks are the tracker's, confirmed a few frames after the ball's first points.
       EXPECT_GT(r.det_tp, 100U);
       EXPECT_EQ(r.det_fp, 0U);
       EXPECT_EQ(r.det_fn, 0U);
+      EXPECT_GE(untracked, 2);
+    }
+    if (std::string(planner) == "dynipc-oracle") {
+      EXPECT_EQ(untracked, 0) << "the true objects come with every frame";
     }
   }
 }

@@ -123,7 +123,7 @@ TEST(NavigatorInput, TheBackEndNeverEmitsANonFiniteCommand) {
 
 // dynipc-truth-labels: the frame's truth labels replace the detector, and our tracker, not the
 // truth, makes the tracks.
-TEST(TruthLabels, TheLabelsAreTheTruthAndTheTracksOurTrackers) {
+TEST(TruthLabels, TheLabelsAreTheTruthAndTheTracksTheTrackers) {
   NavigatorOptions o;
   o.planner = ParsePlanner("dynipc-truth-labels");
   EXPECT_STREQ(ToString(o.planner), "dynipc-truth-labels");
@@ -131,7 +131,7 @@ TEST(TruthLabels, TheLabelsAreTheTruthAndTheTracksOurTrackers) {
   nav.SetGoal({10.0, 0.0, 1.5});
   ASSERT_TRUE(nav.OnOdometry(At(0.0)).ok());
   const Pose T_WS = Pose::FromXyzRpy({0.0, 0.0, 1.5}, 0.0, 0.0, 0.0);
-  // A 0.5 m cube of points 3 m ahead crossing at 2 m/s along y, in front of the wall 5 m ahead.
+  // A 0.5 m square of points 3 m ahead crossing at 2 m/s along y, in front of the wall 5 m ahead.
   const auto frame = [&](int k, std::vector<std::uint8_t>& truth) {
     PointCloud c = Wall(k / 30.0, 5.0F);
     truth.assign(c.size(), 0);
@@ -147,15 +147,20 @@ TEST(TruthLabels, TheLabelsAreTheTruthAndTheTracksOurTrackers) {
   };
   std::vector<std::uint8_t> truth;
   PointCloud c = frame(0, truth);
-  EXPECT_TRUE(Mentions(nav.OnFrame(c, T_WS), "truth labels"));
+  Status s = nav.OnFrame(c, T_WS);
+  EXPECT_TRUE(Mentions(s, "dynipc-truth-labels") && Mentions(s, "none given")) << s.message();
   std::vector<std::uint8_t> short_truth(truth.begin(), truth.end() - 1);
-  EXPECT_TRUE(Mentions(nav.OnFrame(c, T_WS, &short_truth), "truth labels"));
+  s = nav.OnFrame(c, T_WS, &short_truth);
+  EXPECT_TRUE(Mentions(s, "got " + std::to_string(c.size() - 1) + " for " + std::to_string(c.size()))) << s.message();
   EXPECT_EQ(nav.stats().refused_frames, 2U);
+  EXPECT_EQ(nav.stats().frames, 0U);
+  // True object states handed in anyway are not used: the tracks are the tracker's.
+  const std::vector<TrackedObstacle> handed = {BoxTrack({3.0, 9.0, 1.5}, {0.3, 0.3, 0.3})};
   const int confirm = o.tracker.confirm_detections;
   for (int k = 0; k < 12; ++k) {
     c = frame(k, truth);
     ASSERT_TRUE(nav.OnOdometry(At(c.stamp_s)).ok());
-    ASSERT_TRUE(nav.OnFrame(c, T_WS, &truth).ok()) << nav.stats().last_error;
+    ASSERT_TRUE(nav.OnFrame(c, T_WS, &truth, &handed).ok()) << nav.stats().last_error;
     ASSERT_EQ(nav.last_labels().size(), truth.size());
     for (std::size_t i = 0; i < truth.size(); ++i) {
       ASSERT_EQ(nav.last_labels()[i] == PointLabel::kDynamic, truth[i] != 0) << "point " << i << " frame " << k;
@@ -172,6 +177,36 @@ TEST(TruthLabels, TheLabelsAreTheTruthAndTheTracksOurTrackers) {
   EXPECT_NEAR(t.box.center_W.x(), 3.0, 0.4);  // the visible face, completed in depth
   EXPECT_NEAR(t.v_W.y(), 2.0, 0.3);
   EXPECT_NEAR(t.v_W.x(), 0.0, 0.3);
+}
+
+TEST(TruthLabels, TheOracleNeedsTheObjectStatesAndNamesIt) {
+  NavigatorOptions o;
+  o.planner = Planner::kDynIpcOracle;
+  Navigator nav(o);
+  ASSERT_TRUE(nav.OnOdometry(At(0.0)).ok());
+  const PointCloud c = Wall(0.0);
+  const std::vector<std::uint8_t> truth(c.size(), 0);
+  const Pose T_WS = Pose::FromXyzRpy({0.0, 0.0, 1.5}, 0.0, 0.0, 0.0);
+  const Status s = nav.OnFrame(c, T_WS, &truth, nullptr);
+  EXPECT_TRUE(Mentions(s, "dynipc-oracle") && Mentions(s, "object states")) << s.message();
+  EXPECT_TRUE(Mentions(nav.OnFrame(c, T_WS), "none given"));
+  const std::vector<TrackedObstacle> none;
+  EXPECT_TRUE(nav.OnFrame(c, T_WS, &truth, &none).ok()) << nav.stats().last_error;
+  EXPECT_EQ(nav.stats().refused_frames, 2U);
+}
+
+TEST(TruthLabels, AnUnknownPlannerIsNamedWithTheKnownOnes) {
+  try {
+    ParsePlanner("dynipc-truth");
+    FAIL() << "no throw";
+  } catch (const Error& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("'dynipc-truth'"), std::string::npos) << m;
+    EXPECT_NE(m.find("dynipc-truth-labels"), std::string::npos) << m;
+  }
+  for (const Planner p : {Planner::kDynIpc, Planner::kIpc, Planner::kDynIpcOracle, Planner::kDynIpcTruthLabels}) {
+    EXPECT_EQ(ParsePlanner(ToString(p)), p);
+  }
 }
 
 // ---------------------------------------------------------------------------------------------
