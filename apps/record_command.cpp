@@ -1,6 +1,7 @@
 #include <cstdio>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "commands.hpp"
 #include "dynfly/bench/trial.hpp"
@@ -16,6 +17,12 @@ struct RecordArgs {
   std::string planner = "dynipc-oracle";
   sim::RecordOptions options;
 };
+
+std::vector<std::string> PlannerNames() {
+  std::vector<std::string> names;
+  for (const system::Planner p : system::kPlanners) names.emplace_back(system::ToString(p));
+  return names;
+}
 
 void RunRecord(const RecordArgs& args) {
   const sim::Scene scene = sim::LoadScene(args.scene);
@@ -80,7 +87,7 @@ void AddSceneCommands(CLI::App& app) {
                   "With --path flown: the planner whose flight is recorded (dynipc-oracle, dynipc, ipc, "
                   "dynipc-truth-labels)")
       ->capture_default_str()
-      ->check(CLI::IsMember({"dynipc-oracle", "dynipc", "ipc", "dynipc-truth-labels"}));
+      ->check(CLI::IsMember(PlannerNames()));
   rec->callback([args] { RunRecord(*args); });
 
   CLI::App* list = app.add_subcommand("scenes", "List the built-in scenes");

@@ -104,8 +104,8 @@ TrialResult RunTrial(const sim::Scene& scene, const TrialOptions& options, const
   applied.thrust_n = scene.vehicle.HoverThrustN();
   // Commands waiting for their application time (latency injection).
   std::deque<std::pair<double, RateThrustCommand>> pending;
-  const bool oracle = options.planner == system::Planner::kDynIpcOracle;
-  const bool truth_labels = oracle || options.planner == system::Planner::kDynIpcTruthLabels;
+  const bool pass_labels = system::TakesTruthLabels(options.planner);
+  const bool pass_tracks = system::TakesTruthTracks(options.planner);
   std::vector<std::uint8_t> truth_dynamic;
   double t = 0.0;
   const double period = options.control_period_s;
@@ -125,13 +125,13 @@ TrialResult RunTrial(const sim::Scene& scene, const TrialOptions& options, const
     bool had_frame = false;
     for (const sim::SensorFrame& f : events.frames) {
       std::vector<TrackedObstacle> truth_tracks;
-      if (truth_labels) {
+      if (pass_labels) {
         truth_dynamic.resize(f.truth.size());
         for (std::size_t i = 0; i < f.truth.size(); ++i) truth_dynamic[i] = f.truth[i].moving ? 1 : 0;
       }
-      if (oracle) truth_tracks = TruthTracks(sim.world(), f.cloud.stamp_s);
+      if (pass_tracks) truth_tracks = TruthTracks(sim.world(), f.cloud.stamp_s);
       const Status s =
-          nav.OnFrame(f.cloud, f.T_WS, truth_labels ? &truth_dynamic : nullptr, oracle ? &truth_tracks : nullptr);
+          nav.OnFrame(f.cloud, f.T_WS, pass_labels ? &truth_dynamic : nullptr, pass_tracks ? &truth_tracks : nullptr);
       if (!s.ok()) continue;
       const system::StageTimes& ft = nav.frame_times();
       r.times.detect.push_back(ft.detect_ms);

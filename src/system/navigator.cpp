@@ -54,11 +54,12 @@ bool StoppableRows(const plan::Polytope& poly, const Eigen::Vector3d& p, const E
 }  // namespace
 
 Planner ParsePlanner(const std::string& name) {
-  if (name == "dynipc") return Planner::kDynIpc;
-  if (name == "ipc") return Planner::kIpc;
-  if (name == "dynipc-oracle") return Planner::kDynIpcOracle;
-  if (name == "dynipc-truth-labels") return Planner::kDynIpcTruthLabels;
-  throw Error("unknown planner '" + name + "' (dynipc, ipc, dynipc-oracle, dynipc-truth-labels)");
+  for (const Planner p : kPlanners) {
+    if (name == ToString(p)) return p;
+  }
+  std::string known;
+  for (const Planner p : kPlanners) known += (known.empty() ? "" : ", ") + std::string(ToString(p));
+  throw Error("unknown planner '" + name + "' (" + known + ")");
 }
 
 Status NavigatorOptions::Validate() const {
@@ -205,8 +206,8 @@ Status Navigator::OnFrame(const PointCloud& cloud, const Pose& T_WS, const std::
   if (!has_odom_) return refuse(Status::Invalid("frame before the first odometry"));
   if (!T_WS.AllFinite()) return refuse(Status::Invalid("frame: non-finite sensor pose"));
   if (Status s = CheckUnitRotation(T_WS, "frame: the sensor pose"); !s.ok()) return refuse(s);
-  const bool oracle = options_.planner == Planner::kDynIpcOracle;
-  const bool truth_labels = oracle || options_.planner == Planner::kDynIpcTruthLabels;
+  const bool oracle = TakesTruthTracks(options_.planner);
+  const bool truth_labels = TakesTruthLabels(options_.planner);
   const bool own_tracks = options_.planner == Planner::kDynIpc || options_.planner == Planner::kDynIpcTruthLabels;
   if (truth_labels) {
     const char* name = ToString(options_.planner);

@@ -36,10 +36,17 @@
 namespace dynfly::system {
 
 enum class Planner : std::uint8_t { kDynIpc = 0, kIpc, kDynIpcOracle, kDynIpcTruthLabels };
+// Every planner, in the order of their names in messages and the CLI.
+inline constexpr Planner kPlanners[] = {Planner::kDynIpc, Planner::kIpc, Planner::kDynIpcOracle,
+                                        Planner::kDynIpcTruthLabels};
 const char* ToString(Planner p);
 // "dynipc", "ipc", "dynipc-oracle", "dynipc-truth-labels"; throws dynfly::Error naming the value
-// otherwise.
+// and the known names otherwise.
 Planner ParsePlanner(const std::string& name);
+// What the caller of Navigator::OnFrame must pass with every frame for planner p: the per-point
+// truth labels (dynipc-oracle, dynipc-truth-labels) and the true object states (dynipc-oracle).
+inline bool TakesTruthLabels(Planner p) { return p == Planner::kDynIpcOracle || p == Planner::kDynIpcTruthLabels; }
+inline bool TakesTruthTracks(Planner p) { return p == Planner::kDynIpcOracle; }
 
 struct NavigatorOptions {
   Planner planner = Planner::kDynIpc;
