@@ -6,6 +6,7 @@
 #include <deque>
 #include <limits>
 #include <numbers>
+#include <numeric>
 
 #include "dynfly/core/fast_math.hpp"
 #include "frame_out.hpp"
@@ -111,6 +112,27 @@ struct Projection {
   }
 };
 
+// ImageGeometry::ProjectBatch's loop; rt: the rows of [R | t]. On CPUs with AVX-512 a clone of
+// it runs 16 points to a vector where the baseline runs 4. This file is built without
+// floating-point contraction (see CMakeLists.txt), so both compute every point the same way,
+// bit for bit: the labels do not depend on the CPU.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+__attribute__((target_clones("avx512f", "default")))
+#endif
+void ProjectPoints(const Projection& proj_in, const float* rt, const float* x, const float* y, const float* z,
+                   std::size_t n, std::int32_t* pixel, float* range) {
+  const Projection proj = proj_in;
+  const float r00 = rt[0], r01 = rt[1], r02 = rt[2], t0 = rt[3];
+  const float r10 = rt[4], r11 = rt[5], r12 = rt[6], t1 = rt[7];
+  const float r20 = rt[8], r21 = rt[9], r22 = rt[10], t2 = rt[11];
+  for (std::size_t j = 0; j < n; ++j) {
+    const float px = r00 * x[j] + r01 * y[j] + r02 * z[j] + t0;
+    const float py = r10 * x[j] + r11 * y[j] + r12 * z[j] + t1;
+    const float pz = r20 * x[j] + r21 * y[j] + r22 * z[j] + t2;
+    pixel[j] = proj.PixelOf(px, py, pz, range[j]);
+  }
+}
+
 // The geometry of every depth image (shared: fixed by the options).
 struct ImageGeometry : Projection {
   float hres = 0.0F;
@@ -123,16 +145,9 @@ struct ImageGeometry : Projection {
   // reached by p_I = R_IA p_A + t_IA: pixel index (-1: outside) and range per point.
   void ProjectBatch(const Eigen::Matrix3f& R_IA, const Eigen::Vector3f& t_IA, const float* x, const float* y,
                     const float* z, std::size_t n, std::int32_t* pixel, float* range) const {
-    const float r00 = R_IA(0, 0), r01 = R_IA(0, 1), r02 = R_IA(0, 2), t0 = t_IA.x();
-    const float r10 = R_IA(1, 0), r11 = R_IA(1, 1), r12 = R_IA(1, 2), t1 = t_IA.y();
-    const float r20 = R_IA(2, 0), r21 = R_IA(2, 1), r22 = R_IA(2, 2), t2 = t_IA.z();
-    const Projection proj = *this;
-    for (std::size_t j = 0; j < n; ++j) {
-      const float px = r00 * x[j] + r01 * y[j] + r02 * z[j] + t0;
-      const float py = r10 * x[j] + r11 * y[j] + r12 * z[j] + t1;
-      const float pz = r20 * x[j] + r21 * y[j] + r22 * z[j] + t2;
-      pixel[j] = proj.PixelOf(px, py, pz, range[j]);
-    }
+    const float rt[12] = {R_IA(0, 0), R_IA(0, 1), R_IA(0, 2), t_IA.x(),   R_IA(1, 0), R_IA(1, 1),
+                          R_IA(1, 2), t_IA.y(),   R_IA(2, 0), R_IA(2, 1), R_IA(2, 2), t_IA.z()};
+    ProjectPoints(*this, rt, x, y, z, n, pixel, range);
   }
   Pixel PixelAt(std::int32_t index, float range) const {
     Pixel px;
@@ -148,10 +163,11 @@ struct ImageGeometry : Projection {
     const int n = -FloorToInt(1e-4F - std::min(rad / res, 1e6F));
     return std::clamp(n, 0, max_window);
   }
-  // Calls f(pixel index) over the window of half widths (hw, vw) around (col, row); stops
-  // when f returns true and then returns true.
+  // Calls f(first, last) over the window of half widths (hw, vw) around (col, row) as runs of
+  // consecutive pixel indices first..last, each within one row (a row wrapping at the seam makes
+  // two); stops when f returns true and then returns true.
   template <class F>
-  bool ForWindow(int col, int row, int hw, int vw, F&& f) const {
+  bool ForWindowRuns(int col, int row, int hw, int vw, F&& f) const {
     const int r0 = std::max(0, row - vw);
     const int r1 = std::min(height - 1, row + vw);
     const bool full = 2 * hw + 1 >= width;
@@ -163,22 +179,26 @@ struct ImageGeometry : Projection {
         const int hi = col + hw;
         const int first_lo = lo < 0 ? lo + width : lo;
         const int first_hi = lo < 0 ? width - 1 : std::min(hi, width - 1);
-        for (int c = first_lo; c <= first_hi; ++c) {
-          if (f(base + c)) return true;
-        }
+        if (f(base + first_lo, base + first_hi)) return true;
         const int second_hi = lo < 0 ? hi : hi - width;  // < 0: no second run
-        for (int c = 0; c <= second_hi; ++c) {
-          if (f(base + c)) return true;
-        }
+        if (second_hi >= 0 && f(base, base + second_hi)) return true;
       } else {
         const int c0 = full ? 0 : std::max(0, col - hw);
         const int c1 = full ? width - 1 : std::min(width - 1, col + hw);
-        for (int c = c0; c <= c1; ++c) {
-          if (f(base + c)) return true;
-        }
+        if (f(base + c0, base + c1)) return true;
       }
     }
     return false;
+  }
+  // Calls f(pixel index) over the same window, pixel by pixel in the same order.
+  template <class F>
+  bool ForWindow(int col, int row, int hw, int vw, F&& f) const {
+    return ForWindowRuns(col, row, hw, vw, [&](int first, int last) {
+      for (int i = first; i <= last; ++i) {
+        if (f(i)) return true;
+      }
+      return false;
+    });
   }
 };
 
@@ -194,6 +214,14 @@ struct PixelCell {
 };
 static_assert(sizeof(PixelCell) == 24);
 
+// Test 1's background of a pixel: a range span (lo = kInf: none), and whether a static surface
+// is part of it (else it is free space only).
+struct Background {
+  float lo = kInf;
+  float hi = -kInf;
+  std::uint8_t surface = 0;
+};
+
 struct DepthImage {
   bool in_use = false;
   double open_s = 0.0;
@@ -202,6 +230,19 @@ struct DepthImage {
   Eigen::Vector3f t_IW = Eigen::Vector3f::Zero();
   std::vector<PixelCell> cells;
   std::vector<StoredPoint> points;
+  // Once the image is closed (no point enters it any more): its static points' ranges packed in
+  // pixel order, pixel i's at [static_start[i], static_start[i + 1]), and its persistent static
+  // points' likewise (with persistence only; without it every static point is persistent). The
+  // tests' "a static point near this range in these pixels" then reads one run of floats per
+  // window row, where the lists cost a jump per point.
+  bool packed = false;
+  bool packed_persistent = false;
+  std::vector<std::int32_t> static_start, persistent_start;
+  std::vector<float> static_range, persistent_range;
+  // Closed: every pixel's background for test 1 (PackBackground), with free space or without.
+  std::vector<Background> background;
+  bool background_free = false;
+  std::vector<std::uint8_t> free_px;  // PackBackground's scratch: pixel k is free space
 
   void Allocate(std::size_t pixels, std::size_t capacity) {
     cells.assign(pixels, PixelCell{});
@@ -210,6 +251,7 @@ struct DepthImage {
   void Open(double stamp_s, const Pose& T_WS) {
     std::fill(cells.begin(), cells.end(), PixelCell{});
     points.clear();
+    packed = false;
     in_use = true;
     open_s = stamp_s;
     newest_rel_s = 0.0F;
@@ -217,7 +259,35 @@ struct DepthImage {
     R_IW = T_IW.R().cast<float>();
     t_IW = T_IW.p.cast<float>();
   }
-  std::size_t Bytes() const { return cells.capacity() * sizeof(PixelCell) + points.capacity() * sizeof(StoredPoint); }
+  std::size_t Bytes() const {
+    return cells.capacity() * sizeof(PixelCell) + points.capacity() * sizeof(StoredPoint) +
+           (static_start.capacity() + persistent_start.capacity()) * sizeof(std::int32_t) +
+           (static_range.capacity() + persistent_range.capacity()) * sizeof(float) +
+           background.capacity() * sizeof(Background) + free_px.capacity();
+  }
+  // Closes the image: packs the static ranges (O(points + pixels); the buffers keep their
+  // capacity from image to image).
+  void Pack(bool persistence) {
+    PackRanges(false, static_start, static_range);
+    packed_persistent = persistence;
+    if (persistence) PackRanges(true, persistent_start, persistent_range);
+    packed = true;
+  }
+
+ private:
+  void PackRanges(bool persistent_only, std::vector<std::int32_t>& start, std::vector<float>& range) const {
+    start.assign(cells.size() + 1, 0);
+    const auto counts = [&](const StoredPoint& q) { return q.state == kStatic && (!persistent_only || q.persistent); };
+    for (const StoredPoint& q : points) start[static_cast<std::size_t>(q.pixel) + 1] += counts(q) ? 1 : 0;
+    std::partial_sum(start.begin(), start.end(), start.begin());
+    range.resize(static_cast<std::size_t>(start.back()));
+    std::vector<std::int32_t>& fill = start;  // start[i] advances to i's end, then shifts back
+    for (const StoredPoint& q : points) {
+      if (counts(q)) range[static_cast<std::size_t>(fill[static_cast<std::size_t>(q.pixel)]++)] = q.range_m;
+    }
+    for (std::size_t i = cells.size(); i > 0; --i) start[i] = start[i - 1];
+    start[0] = 0;
+  }
 };
 
 // Which of tests 2 and 3 (they mirror each other).
@@ -249,20 +319,25 @@ struct MovingPointDetector::Impl {
   // (step 1 reuses sx..proj_range for the points entering an image); per image k and point j,
   // at k * n_valid + j: pixel (-1: none) and range.
   std::vector<std::int32_t> input_index;
-  std::vector<float> sx, sy, sz;
+  std::vector<float> sx, sy, sz, sdt;  // sdt: time offset (>= 0)
   std::vector<std::int32_t> proj_pixel;
   std::vector<float> proj_range;
-  std::vector<std::int32_t> order;        // valid points in the order the tests visit them
+  std::vector<std::int32_t> order;        // the order the tests visit the valid points in
+  std::vector<std::int32_t> slot;         // per point in that order: its index in input order
   std::vector<std::int32_t> block_start;  // counting sort of the points by pixel block
+  std::vector<std::uint8_t> occlusion;    // per image k > 0 and point j, at k * n_valid + j: OcclusionPass
+  std::vector<std::int32_t> tmp_i32;      // permutation scratch
+  std::vector<float> tmp_f32;
   std::vector<std::uint8_t> event_generation;  // per input point: test 4 generation of an event (kNoGeneration: none)
   std::vector<std::uint8_t> label_generation;  // per input point: generation of a frame-out dynamic label
 
   // Grows the scratch for n points projected into `images` images (capacity only grows).
   void GrowScratch(std::size_t n, int images) {
     if (input_index.size() < n) input_index.resize(n);
-    for (auto* v : {&sx, &sy, &sz}) {
+    for (auto* v : {&sx, &sy, &sz, &sdt, &tmp_f32}) {
       if (v->size() < n) v->resize(n);
     }
+    if (tmp_i32.size() < n) tmp_i32.resize(n);
     const std::size_t np = n * static_cast<std::size_t>(images);
     if (proj_pixel.size() < np) proj_pixel.resize(np);
     if (proj_range.size() < np) proj_range.resize(np);
@@ -486,6 +561,25 @@ bool SeenStatic(const DepthImage& img, std::size_t i, float d, float tol, bool p
   return FirstStatic(img, i, d, tol, persistent_only) != nullptr;
 }
 
+// Some static point (a persistent one if asked) of pixels first..last, one run of a row of
+// `img`, lies within tol of range d.
+bool StaticInRun(const DepthImage& img, int first, int last, float d, float tol, bool persistent_only) {
+  if (img.packed) {
+    const bool persistent = persistent_only && img.packed_persistent;
+    const std::int32_t* start = (persistent ? img.persistent_start : img.static_start).data();
+    const float* range = (persistent ? img.persistent_range : img.static_range).data();
+    const std::int32_t end = start[last + 1];
+    for (std::int32_t k = start[first]; k < end; ++k) {
+      if (std::fabs(range[k] - d) <= tol) return true;
+    }
+    return false;
+  }
+  for (int i = first; i <= last; ++i) {
+    if (SeenStatic(img, static_cast<std::size_t>(i), d, tol, persistent_only)) return true;
+  }
+  return false;
+}
+
 // Some static point of `img` within the angular window of (col, row) lies within tol of range d.
 // `persistent_beyond_3x3`: beyond the 3x3 pixels around (col, row) only persistent points count.
 bool ConsistentWithStatic(const ImageGeometry& geo, const DepthImage& img, const Pixel& px, float tol, float rad,
@@ -494,17 +588,16 @@ bool ConsistentWithStatic(const ImageGeometry& geo, const DepthImage& img, const
   const int hw = geo.HalfWindow(half, geo.hres);
   const int vw = geo.HalfWindow(half, geo.vres);
   const float d = px.range_m;
-  const int width = geo.width;
-  const auto match = [&](int i) {
-    bool near = true;  // within the 3x3 pixels around (col, row): any static point counts
-    if (persistent_beyond_3x3) {
-      const int dc = std::abs(i % width - px.col);
-      near = std::abs(i / width - px.row) <= 1 && (dc <= 1 || (geo.wrap && width - dc <= 1));
-    }
-    return SeenStatic(img, static_cast<std::size_t>(i), d, tol, !near);
-  };
+  const auto any_static = [&](int first, int last) { return StaticInRun(img, first, last, d, tol, false); };
+  const auto any_persistent = [&](int first, int last) { return StaticInRun(img, first, last, d, tol, true); };
   // The point's own pixel first: a static point usually matches there.
-  return match(px.row * geo.width + px.col) || geo.ForWindow(px.col, px.row, hw, vw, match);
+  const int own = px.row * geo.width + px.col;
+  if (StaticInRun(img, own, own, d, tol, false)) return true;
+  if (!persistent_beyond_3x3) return geo.ForWindowRuns(px.col, px.row, hw, vw, any_static);
+  // Any static point within the 3x3 pixels (as far as the window reaches), persistent ones in
+  // all of it.
+  return geo.ForWindowRuns(px.col, px.row, std::min(hw, 1), std::min(vw, 1), any_static) ||
+         geo.ForWindowRuns(px.col, px.row, hw, vw, any_persistent);
 }
 
 // The first-seen time of the surface at range d in pixel i of `img`, relative to the image's
@@ -560,39 +653,106 @@ bool FreeAround(const ImageGeometry& geo, const DepthImage& img, std::size_t i, 
   });
 }
 
-// Test 1 against one image: p occludes its static background.
-// `free`: the image is closed and free space counts as background at geo.free_range.
-bool OccludesStatic(const ImageGeometry& geo, const DepthImage& img, const Pixel& px, const DetectorOptions& o,
-                    bool free, bool* free_only = nullptr) {
-  bool surface = false;  // some background is a static surface (not free space only)
-  const auto background = [&](std::size_t i, float& lo, float& hi) {
-    if (img.cells[i].static_min != kInf) {
-      lo = std::min(lo, img.cells[i].static_min);
-      hi = std::max(hi, img.cells[i].static_max);
-      surface = true;
-    } else if (free && img.cells[i].count == 0 && geo.in_view[i] != 0 &&
-               FreeAround(geo, img, i, o.free_max_filled_neighbours)) {
-      lo = std::min(lo, geo.free_range);
-      hi = std::max(hi, geo.free_range);
+// The background test 1 compares a point in pixel i against: the pixel's static range span;
+// else free space at geo.free_range if is_free(pixel); failing both (and with
+// o.neighbour_fallback), the union of the 3x3 pixels' backgrounds. lo = kInf: none.
+template <class IsFree>
+Background BackgroundOf(const ImageGeometry& geo, const DepthImage& img, std::size_t i, const DetectorOptions& o,
+                        IsFree&& is_free) {
+  Background b;
+  const auto add = [&](std::size_t k) {
+    const PixelCell& cell = img.cells[k];
+    if (cell.static_min != kInf) {
+      b.lo = std::min(b.lo, cell.static_min);
+      b.hi = std::max(b.hi, cell.static_max);
+      b.surface = 1;
+    } else if (is_free(k)) {
+      b.lo = std::min(b.lo, geo.free_range);
+      b.hi = std::max(b.hi, geo.free_range);
     }
   };
-  float smin = kInf;
-  float smax = -kInf;
-  background(static_cast<std::size_t>(px.row * geo.width + px.col), smin, smax);
-  if (smin == kInf) {
-    if (!o.neighbour_fallback) return false;
-    geo.ForWindow(px.col, px.row, 1, 1, [&](int i) {
-      background(static_cast<std::size_t>(i), smin, smax);
+  add(i);
+  if (b.lo == kInf && o.neighbour_fallback) {
+    const int col = static_cast<int>(i) % geo.width;
+    const int row = static_cast<int>(i) / geo.width;
+    geo.ForWindow(col, row, 1, 1, [&](int k) {
+      add(static_cast<std::size_t>(k));
       return false;
     });
-    if (smin == kInf) return false;
   }
+  return b;
+}
+
+// Free space for test 1 in pixel k of `img` (with `free` on): empty, in the sensor's view, and at
+// most o.free_max_filled_neighbours of its 8 neighbours hold points.
+bool FreePixel(const ImageGeometry& geo, const DepthImage& img, std::size_t k, const DetectorOptions& o, bool free) {
+  return free && img.cells[k].count == 0 && geo.in_view[k] != 0 &&
+         FreeAround(geo, img, k, o.free_max_filled_neighbours);
+}
+
+// When an image closes: every pixel's background for test 1, once per image rather than once
+// per point and image (O(pixels); a point then reads 12 bytes where it read up to 9 cells and
+// their neighbours).
+void PackBackground(const ImageGeometry& geo, DepthImage& img, const DetectorOptions& o, bool free) {
+  const std::size_t n = img.cells.size();
+  img.free_px.resize(n);
+  for (std::size_t k = 0; k < n; ++k) img.free_px[k] = FreePixel(geo, img, k, o, free) ? 1 : 0;
+  img.background.resize(n);
+  const std::uint8_t* free_px = img.free_px.data();
+  for (std::size_t i = 0; i < n; ++i) {
+    img.background[i] = BackgroundOf(geo, img, i, o, [free_px](std::size_t k) { return free_px[k] != 0; });
+  }
+  img.background_free = free;
+}
+
+// Test 1 against one image: p occludes its static background.
+// `free`: free space counts as background at geo.free_range (closed images only).
+bool OccludesStatic(const ImageGeometry& geo, const DepthImage& img, const Pixel& px, const DetectorOptions& o,
+                    bool free, bool* free_only = nullptr) {
+  const auto own = static_cast<std::size_t>(px.row * geo.width + px.col);
+  const Background b =
+      img.packed && img.background_free == free
+          ? img.background[own]
+          : BackgroundOf(geo, img, own, o, [&](std::size_t k) { return FreePixel(geo, img, k, o, free); });
+  if (b.lo == kInf) return false;
   const float d = px.range_m;
-  if (free_only != nullptr) *free_only = !surface;
-  const float margin = (!surface && o.free_margin_m >= 0.0) ? static_cast<float>(o.free_margin_m)
-                                                            : static_cast<float>(o.enter_max_m + o.k_depth_per_m * d);
-  if (d + margin < smin) return true;
-  return smin < d - static_cast<float>(o.enter_min_m) && smax > d + margin;
+  if (free_only != nullptr) *free_only = b.surface == 0;
+  const float margin = (b.surface == 0 && o.free_margin_m >= 0.0)
+                           ? static_cast<float>(o.free_margin_m)
+                           : static_cast<float>(o.enter_max_m + o.k_depth_per_m * d);
+  if (d + margin < b.lo) return true;
+  return b.lo < d - static_cast<float>(o.enter_min_m) && b.hi > d + margin;
+}
+
+// Test 1's occlusion against one closed image for n points at once: OccludesStatic's outcome
+// from the image's packed backgrounds, branch-free (a mispredicted branch per point and image
+// cost more than the comparisons). out[j]: 0 no occlusion, 1 occludes a static surface, 3
+// occludes free space only. Like ProjectPoints, cloned for AVX-512 with the same rounding.
+struct OcclusionParams {
+  bool has_free_margin;
+  float free_margin;
+  double enter_max, k_depth;
+  float enter_min;
+};
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+__attribute__((target_clones("avx512f", "default")))
+#endif
+void OcclusionPass(const Background* bg, const std::int32_t* pixel, const float* range, std::size_t n,
+                   const OcclusionParams& p_in, std::uint8_t* out) {
+  const OcclusionParams p = p_in;
+  for (std::size_t j = 0; j < n; ++j) {
+    const std::int32_t px = pixel[j];
+    const Background b = bg[px < 0 ? 0 : px];
+    const float d = range[j];
+    const bool surface = b.surface != 0;
+    // As OccludesStatic: the margin in double, then rounded to float.
+    const float margin =
+        (!surface && p.has_free_margin) ? p.free_margin : static_cast<float>(p.enter_max + p.k_depth * d);
+    // & and | rather than && and ||: no branches.
+    const bool occludes =
+        (px >= 0) & (b.lo != kInf) & ((d + margin < b.lo) | ((b.lo < d - p.enter_min) & (b.hi > d + margin)));
+    out[j] = static_cast<std::uint8_t>(occludes ? (surface ? 1 : 3) : 0);
+  }
 }
 
 // Tests 2 and 3 against the newest image: the chain length of p (0: no link) and its rate.
@@ -638,8 +798,8 @@ int ChainLink(const ImageGeometry& geo, const DepthImage& img, const Pixel& px, 
 // A static point (a persistent one if asked) of the 3x3 pixels around px in `img` lies within
 // tol of its range.
 bool StaticAround(const ImageGeometry& geo, const DepthImage& img, const Pixel& px, float tol, bool persistent_only) {
-  return geo.ForWindow(px.col, px.row, 1, 1, [&](int i) {
-    return SeenStatic(img, static_cast<std::size_t>(i), px.range_m, tol, persistent_only);
+  return geo.ForWindowRuns(px.col, px.row, 1, 1, [&](int first, int last) {
+    return StaticInRun(img, first, last, px.range_m, tol, persistent_only);
   });
 }
 
@@ -741,11 +901,12 @@ std::size_t MovingPointDetector::MemoryBytes() const {
   for (const PendingFrame& f : impl_->spare) bytes += f.points.capacity() * sizeof(PendingPoint);
   bytes += impl_->p_W.capacity() * sizeof(Eigen::Vector3f) + impl_->valid.capacity() +
            impl_->newest_pixel.capacity() * sizeof(std::int32_t) + impl_->newest_range.capacity() * sizeof(float) +
-           impl_->event_generation.capacity() + impl_->label_generation.capacity();
+           impl_->event_generation.capacity() + impl_->label_generation.capacity() + impl_->occlusion.capacity();
   bytes += (impl_->input_index.capacity() + impl_->proj_pixel.capacity() + impl_->order.capacity() +
-            impl_->block_start.capacity()) *
+            impl_->block_start.capacity() + impl_->slot.capacity() + impl_->tmp_i32.capacity()) *
            sizeof(std::int32_t);
-  bytes += (impl_->sx.capacity() + impl_->sy.capacity() + impl_->sz.capacity() + impl_->proj_range.capacity()) *
+  bytes += (impl_->sx.capacity() + impl_->sy.capacity() + impl_->sz.capacity() + impl_->sdt.capacity() +
+            impl_->proj_range.capacity() + impl_->tmp_f32.capacity()) *
            sizeof(float);
   bytes += impl_->frame_out.MemoryBytes() + impl_->geo.in_view.capacity();
   return bytes;
@@ -776,6 +937,10 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
     const int n_img = static_cast<int>(m.images.size());
     DepthImage* img = m.newest >= 0 ? &m.images[static_cast<std::size_t>(m.newest)] : nullptr;
     if (img == nullptr || f.stamp_s - img->open_s >= options_.depth_image_dur_s - 1e-6) {
+      if (img != nullptr && options_.packed_images) {
+        img->Pack(options_.static_persist_s > 0.0);
+        PackBackground(m.geo, *img, options_, m.geo.free_range > 0.0F);
+      }
       m.newest = (m.newest + 1) % n_img;
       img = &m.images[static_cast<std::size_t>(m.newest)];
       img->Open(f.stamp_s, f.T_WS);
@@ -795,8 +960,8 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
     m.geo.ProjectBatch(img->R_IW, img->t_IW, m.sx.data(), m.sy.data(), m.sz.data(), np, m.proj_pixel.data(),
                        m.proj_range.data());
     for (std::size_t j = 0; j < np; ++j) {
-      const PendingPoint& p = f.points[j];
       if (m.proj_pixel[j] < 0) continue;
+      const PendingPoint& p = f.points[j];
       const auto idx = static_cast<std::size_t>(m.proj_pixel[j]);
       PixelCell& cell = img->cells[idx];
       if (cell.count >= max_pix || img->points.size() >= capacity) {
@@ -901,31 +1066,28 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
     m.sx[n_valid] = pt.x;
     m.sy[n_valid] = pt.y;
     m.sz[n_valid] = pt.z;
+    m.sdt[n_valid] = std::max(0.0F, pt.dt_s);
     m.input_index[n_valid++] = static_cast<std::int32_t>(i);
   }
   rec.points.resize(n_valid);
-  // 2b. Every valid point projected into every image, one vectorized pass per image (test 1
-  // would stop early for some; computing all is still cheaper).
+  // 2b. The valid points projected into the newest image, one vectorized pass.
   const auto pixel_in = [&](int k, std::size_t j) {
     const std::size_t u = static_cast<std::size_t>(k) * n_valid + j;
     return m.geo.PixelAt(m.proj_pixel[u], m.proj_range[u]);
   };
-  for (int k = 0; k < n_views; ++k) {
-    const std::size_t off = static_cast<std::size_t>(k) * n_valid;
-    m.geo.ProjectBatch(views[k].R_IS, views[k].t_IS, m.sx.data(), m.sy.data(), m.sz.data(), n_valid,
-                       m.proj_pixel.data() + off, m.proj_range.data() + off);
+  if (n_views > 0) {
+    m.geo.ProjectBatch(views[0].R_IS, views[0].t_IS, m.sx.data(), m.sy.data(), m.sz.data(), n_valid,
+                       m.proj_pixel.data(), m.proj_range.data());
   }
-  for (std::size_t j = 0; j < n_valid && n_views > 0; ++j) {
-    const auto i = static_cast<std::size_t>(m.input_index[j]);
-    m.newest_pixel[i] = m.proj_pixel[j];
-    m.newest_range[i] = m.proj_range[j];
-  }
-  // 2c. The tests visit the points in blocks of 4 x 4 pixels of the newest image (a counting
-  // sort), so that consecutive points read the same pixels of every image: a scanning LiDAR's
-  // points come in no spatial order, and the tests' cost is mostly cache misses. Points that
-  // mostly come in that order already (a depth camera's raster) keep theirs: sorting them cost
-  // more than it saved. Each point's outcome depends only on the images, so the order changes no
-  // label.
+  // 2c. The tests visit the points in blocks of 4 x 4 pixels of the newest image (a stable
+  // counting sort), so that consecutive points read the same pixels of every image: a scanning
+  // LiDAR's points come in no spatial order, and the tests' cost is mostly cache misses. The
+  // compacted points are permuted into that order, so that the tests read their own data in
+  // sequence too; m.slot keeps each one's place in input order, where the frame's record holds
+  // it (the order the points enter an image in, and so each pixel's list, stays the input's).
+  // Points that mostly come in that order already (a depth camera's raster) keep theirs: sorting
+  // them cost more than it saved. Each point's outcome depends only on the images, so the order
+  // changes no label.
   const int bw = (m.geo.width + 3) / 4;
   const auto n_blocks = static_cast<std::size_t>(bw * ((m.geo.height + 3) / 4) + 1);  // last: no pixel
   m.block_start.assign(n_blocks + 1, 0);
@@ -940,24 +1102,62 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
     same_block += b == prev ? 1 : 0;
     prev = b;
   }
-  m.order.resize(n_valid);
-  if (2 * same_block >= n_valid) {
-    for (std::size_t j = 0; j < n_valid; ++j) m.order[j] = static_cast<std::int32_t>(j);
-  } else {
+  m.slot.resize(n_valid);
+  for (std::size_t j = 0; j < n_valid; ++j) m.slot[j] = static_cast<std::int32_t>(j);
+  if (2 * same_block < n_valid) {
     for (std::size_t b = 0; b < n_blocks; ++b) m.block_start[b + 1] += m.block_start[b];
+    m.order.resize(n_valid);
     for (std::size_t j = 0; j < n_valid; ++j) {
-      m.order[static_cast<std::size_t>(m.block_start[block_of(j)]++)] = static_cast<std::int32_t>(j);
+      m.order[j] = m.block_start[block_of(j)]++;  // where point j goes
+    }
+    const auto permute = [&](auto* a, auto& tmp) {
+      for (std::size_t j = 0; j < n_valid; ++j) tmp[static_cast<std::size_t>(m.order[j])] = a[j];
+      std::copy(tmp.begin(), tmp.begin() + static_cast<std::ptrdiff_t>(n_valid), a);
+    };
+    permute(m.input_index.data(), m.tmp_i32);
+    permute(m.slot.data(), m.tmp_i32);
+    permute(m.proj_pixel.data(), m.tmp_i32);
+    for (float* a : {m.sx.data(), m.sy.data(), m.sz.data(), m.sdt.data(), m.proj_range.data()}) permute(a, m.tmp_f32);
+  }
+  // 2d. Into the older images, one vectorized pass each (test 1 would stop early for some;
+  // computing all is still cheaper).
+  for (int k = 1; k < n_views; ++k) {
+    const std::size_t off = static_cast<std::size_t>(k) * n_valid;
+    m.geo.ProjectBatch(views[k].R_IS, views[k].t_IS, m.sx.data(), m.sy.data(), m.sz.data(), n_valid,
+                       m.proj_pixel.data() + off, m.proj_range.data() + off);
+  }
+  for (std::size_t j = 0; j < n_valid && n_views > 0; ++j) {
+    const auto i = static_cast<std::size_t>(m.input_index[j]);
+    m.newest_pixel[i] = m.proj_pixel[j];
+    m.newest_range[i] = m.proj_range[j];
+  }
+  // Test 1's occlusion against every closed image, image by image.
+  m.occlusion.resize(static_cast<std::size_t>(std::max(n_views, 1)) * n_valid);
+  const OcclusionParams occ_params{options_.free_margin_m >= 0.0, static_cast<float>(options_.free_margin_m),
+                                   options_.enter_max_m, options_.k_depth_per_m,
+                                   static_cast<float>(options_.enter_min_m)};
+  for (int k = 1; k < n_views; ++k) {
+    const DepthImage& img = *views[k].img;
+    const std::size_t off = static_cast<std::size_t>(k) * n_valid;
+    if (img.packed && img.background_free == free_space) {
+      OcclusionPass(img.background.data(), m.proj_pixel.data() + off, m.proj_range.data() + off, n_valid, occ_params,
+                    m.occlusion.data() + off);
+    } else {  // packed_images off
+      for (std::size_t j = 0; j < n_valid; ++j) {
+        bool free_only = false;
+        const Pixel px = pixel_in(k, j);
+        const bool occ = px.ok && OccludesStatic(m.geo, img, px, options_, free_space, &free_only);
+        m.occlusion[off + j] = static_cast<std::uint8_t>(occ ? (free_only ? 3 : 1) : 0);
+      }
     }
   }
-  // 2c. The three tests, against the images as they were before this frame.
-  for (const std::int32_t oj : m.order) {
-    const auto j = static_cast<std::size_t>(oj);
+  // 2e. The three tests, against the images as they were before this frame.
+  for (std::size_t j = 0; j < n_valid; ++j) {
     const auto i = static_cast<std::size_t>(m.input_index[j]);
-    const Point& pt = points_S[i];
-    const double t_p = stamp_s + std::max(0.0F, pt.dt_s);
+    const double t_p = stamp_s + m.sdt[j];
     PendingPoint pp;
     pp.p_W = m.p_W[i];
-    pp.dt_s = std::max(0.0F, pt.dt_s);
+    pp.dt_s = m.sdt[j];
     int fired = 0;
     bool suspect = false;
     const Pixel newest_px = n_views > 0 ? pixel_in(0, j) : Pixel{};
@@ -984,8 +1184,15 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
                                       static_cast<float>(options_.map_cons_dis1_m), persistent_only);
         };
         bool free_only = false;
-        const bool vote =
-            OccludesStatic(m.geo, *v.img, px, options_, free_space && k > 0, &free_only) && !consistent(persistence);
+        bool occludes = false;
+        if (k == 0) {
+          occludes = OccludesStatic(m.geo, *v.img, px, options_, false, &free_only);
+        } else {
+          const std::uint8_t occ = m.occlusion[static_cast<std::size_t>(k) * n_valid + j];
+          occludes = occ != 0;
+          free_only = occ == 3;
+        }
+        const bool vote = occludes && !consistent(persistence);
         if (!surface_reach && !(vote && free_only)) continue;  // only a free-space vote counts here
         suspect = suspect || (vote && (!persistence || !consistent(false)));
         if (vote && (++votes >= thr1 || (free_only && ++free_votes >= free_thr1))) {
@@ -1041,7 +1248,7 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
       labels.test[i] = static_cast<std::uint8_t>(fired);
       (fired == 1 ? stats_.fired1 : fired == 2 ? stats_.fired2 : fired == 3 ? stats_.fired3 : stats_.fired4) += 1;
     }
-    rec.points[j] = pp;
+    rec.points[static_cast<std::size_t>(m.slot[j])] = pp;
   }
 
   // 3. Frame-out: whole objects from the event points.
@@ -1069,7 +1276,7 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
   // 4. The frame waits for the buffer delay with its final labels.
   for (std::size_t j = 0; j < n_valid; ++j) {
     const auto i = static_cast<std::size_t>(m.input_index[j]);
-    PendingPoint& pp = rec.points[j];
+    PendingPoint& pp = rec.points[static_cast<std::size_t>(m.slot[j])];
     pp.state =
         labels.frame_out[i] == PointLabel::kDynamic
             // kNoGeneration (a kept cluster without events, trust_ratio 0) is stored as 253:

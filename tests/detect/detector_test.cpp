@@ -14,6 +14,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -1340,6 +1341,58 @@ TEST(DetectorOrder, TheTestsDoNotDependOnTheOrderOfThePoints) {
     EXPECT_EQ(mismatches, 0);
   }
   EXPECT_GT(fired, 200);  // the ball was found: the comparison is not between two empty sets
+}
+
+// The closed depth images answer test 1, the static-consistency checks and test 4's static
+// check from arrays packed when they close (packed_images, the default); the per-pixel lists
+// answer the same questions. Both must give the same labels, frame by frame, with a moving and
+// turning sensor (every image's pose differs) and moving objects. Returns the points each test
+// fired on with the packed images.
+std::array<long, 5> ExpectPackedLikeLists(const DetectorOptions& o, const Scene& scene, const Sensor& sensor,
+                                          double rate_hz, int frames, const PoseAt& pose_at) {
+  DetectorOptions lists = o;
+  lists.packed_images = false;
+  MovingPointDetector packed(o);
+  MovingPointDetector unpacked(lists);
+  std::mt19937 rng(5);
+  FrameLabels la, lb;
+  std::array<long, 5> fired{};
+  for (int k = 0; k < frames; ++k) {
+    const double t = k / rate_hz;
+    const Frame f = Cast(scene, sensor, t, pose_at, &rng);
+    EXPECT_TRUE(packed.Detect(t, pose_at(t), f.points, la).ok());
+    EXPECT_TRUE(unpacked.Detect(t, pose_at(t), f.points, lb).ok());
+    SCOPED_TRACE("frame " + std::to_string(k));
+    ExpectSameLabels(la, lb);
+    for (const std::uint8_t test : la.test) ++fired[test];
+  }
+  return fired;
+}
+
+TEST(DetectorPacked, PackedImagesLabelAsTheListsDoWithTheCameraPreset) {
+  // The camera preset's persistence: beyond the 3x3 pixels only persistent static points count.
+  Scene scene = CrossingBall();
+  scene.objects.push_back(Sphere(3, {5.0, 2.0, 1.5}, 0.3, {-0.5, -1.0, 0.0}));
+  const PoseAt pose_at = [](double t) {
+    return Pose::FromXyzRpy({0.8 * t, 0.0, 1.0}, 0.0, 0.0, 0.25 * std::sin(2.0 * t));
+  };
+  const std::array<long, 5> fired =
+      ExpectPackedLikeLists(DetectorOptions::Preset("depth_camera"), scene, Camera(80), 30.0, 45, pose_at);
+  EXPECT_GT(fired[1], 200) << "test 1 fired: the comparison is not between two empty sets";
+  EXPECT_GT(fired[4], 0) << "test 4 fired";
+}
+
+TEST(DetectorPacked, PackedImagesLabelAsTheListsDoWithTheMid360PresetAcrossTheSeam) {
+  // The LiDAR preset's free space (empty pixels in view) and full circle: a ball crosses azimuth
+  // pi behind the sensor while another passes a trunk ahead.
+  Scene scene;
+  scene.objects.push_back(Box(1, {15.25, 0.0, 1.5}, {0.25, 15.0, 1.5}));
+  scene.objects.push_back(Cylinder(3, {5.0, 0.0, 0.0}, 0.15, 3.0));
+  scene.objects.push_back(Sphere(2, {4.6, -3.0, 1.0}, 0.3, {0.0, 1.5, 0.0}));
+  scene.objects.push_back(Sphere(4, {-6.0, -2.0, 1.2}, 0.4, {0.0, 2.0, 0.0}));
+  const PoseAt pose_at = [](double t) { return Pose::FromXyzRpy({0.5 * t, 0.3 * t, 1.0}, 0.0, 0.0, 0.3 * t); };
+  const std::array<long, 5> fired = ExpectPackedLikeLists(LidarOptions(), scene, Lidar(1.0), 10.0, 30, pose_at);
+  EXPECT_GT(fired[1], 50) << "test 1 fired: the comparison is not between two empty sets";
 }
 
 TEST(DetectorInput, RefusedStampsAndPosesLeaveTheStateUnchanged) {

@@ -183,6 +183,10 @@ struct DetectorOptions {
   double carry_depth_m = 0.3;    // ours, measured
   double carry_speed_mps = 3.0;  // ours: the scenes' objects move at 2-6 m/s
   int max_window_px = 6;               // cap of every windowed search's half width in pixels; our choice (bounds the cost)
+  // Closed depth images answer the tests from arrays packed when they close (test 1's background
+  // per pixel, the static ranges in pixel order): the same labels, faster. false: from the
+  // per-pixel lists, as the newest image always does (kept as the check of the packed path).
+  bool packed_images = true;
   // Frame-out.
   bool frame_out = true;               // cluster and grow (the paper's mode); false: point-out labels only
   double voxel_m = 0.3;                // spec 20: 0.3 m
@@ -275,6 +279,7 @@ struct DetectorOptions {
     v("carry_depth_m", s.carry_depth_m, "m", "test 4: range tolerance to the newest image's dynamic points");
     v("carry_speed_mps", s.carry_speed_mps, "m/s", "test 4: growth of that tolerance with the time between the points");
     v("max_window_px", s.max_window_px, "px", "cap of every windowed search's half width");
+    v("packed_images", s.packed_images, "-", "closed images answer from packed arrays (same labels, faster)");
     v("frame_out", s.frame_out, "-", "cluster and grow the event points into objects (the paper's mode)");
     v("voxel_m", s.voxel_m, "m", "frame-out voxel size");
     v("cluster_extend", s.cluster_extend, "voxels", "frame-out: voxels this close are connected");
