@@ -115,7 +115,10 @@ struct Projection {
 // ImageGeometry::ProjectBatch's loop; rt: the rows of [R | t]. On CPUs with AVX-512 a clone of
 // it runs 16 points to a vector where the baseline runs 4. This file is built without
 // floating-point contraction (see CMakeLists.txt), so both compute every point the same way,
-// bit for bit: the labels do not depend on the CPU.
+// bit for bit: the labels do not depend on the CPU. (-ffast-math would void that, and more.)
+#ifdef __FAST_MATH__
+#error "detector.cpp must not be built with -ffast-math: its labels would depend on the CPU and the compiler"
+#endif
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
 __attribute__((target_clones("avx512f", "default")))
 #endif
@@ -170,7 +173,7 @@ struct ImageGeometry : Projection {
   bool ForWindowRuns(int col, int row, int hw, int vw, F&& f) const {
     const int r0 = std::max(0, row - vw);
     const int r1 = std::min(height - 1, row + vw);
-    const bool full = 2 * hw + 1 >= width;
+    const bool full = wrap && 2 * hw + 1 >= width;  // every column, once (a window wider than the circle)
     for (int r = r0; r <= r1; ++r) {
       const int base = r * width;
       if (wrap && !full) {
@@ -184,7 +187,7 @@ struct ImageGeometry : Projection {
         if (second_hi >= 0 && f(base, base + second_hi)) return true;
       } else {
         const int c0 = full ? 0 : std::max(0, col - hw);
-        const int c1 = full ? width - 1 : std::min(width - 1, col + hw);
+        const int c1 = full ? width - 1 : std::min(width - 1, col + hw);  // clipped at the image's sides
         if (f(base + c0, base + c1)) return true;
       }
     }
@@ -221,6 +224,7 @@ struct Background {
   float hi = -kInf;
   std::uint8_t surface = 0;
 };
+static_assert(sizeof(Background) == 12);
 
 struct DepthImage {
   bool in_use = false;
@@ -239,10 +243,9 @@ struct DepthImage {
   bool packed_persistent = false;
   std::vector<std::int32_t> static_start, persistent_start;
   std::vector<float> static_range, persistent_range;
-  // Closed: every pixel's background for test 1 (PackBackground), with free space or without.
+  // Closed: every pixel's background for test 1 (PackImage), with free space or without.
   std::vector<Background> background;
   bool background_free = false;
-  std::vector<std::uint8_t> free_px;  // PackBackground's scratch: pixel k is free space
 
   void Allocate(std::size_t pixels, std::size_t capacity) {
     cells.assign(pixels, PixelCell{});
@@ -263,19 +266,18 @@ struct DepthImage {
     return cells.capacity() * sizeof(PixelCell) + points.capacity() * sizeof(StoredPoint) +
            (static_start.capacity() + persistent_start.capacity()) * sizeof(std::int32_t) +
            (static_range.capacity() + persistent_range.capacity()) * sizeof(float) +
-           background.capacity() * sizeof(Background) + free_px.capacity();
+           background.capacity() * sizeof(Background);
   }
-  // Closes the image: packs the static ranges (O(points + pixels); the buffers keep their
-  // capacity from image to image).
-  void Pack(bool persistence) {
-    PackRanges(false, static_start, static_range);
+  // Packs the static ranges (O(points + pixels); the buffers keep their capacity from image to
+  // image). Part of PackImage, which sets `packed` once the backgrounds are packed too.
+  void PackRanges(bool persistence) {
+    PackRangesOf(false, static_start, static_range);
     packed_persistent = persistence;
-    if (persistence) PackRanges(true, persistent_start, persistent_range);
-    packed = true;
+    if (persistence) PackRangesOf(true, persistent_start, persistent_range);
   }
 
  private:
-  void PackRanges(bool persistent_only, std::vector<std::int32_t>& start, std::vector<float>& range) const {
+  void PackRangesOf(bool persistent_only, std::vector<std::int32_t>& start, std::vector<float>& range) const {
     start.assign(cells.size() + 1, 0);
     const auto counts = [&](const StoredPoint& q) { return q.state == kStatic && (!persistent_only || q.persistent); };
     for (const StoredPoint& q : points) start[static_cast<std::size_t>(q.pixel) + 1] += counts(q) ? 1 : 0;
@@ -315,17 +317,19 @@ struct MovingPointDetector::Impl {
   std::vector<std::uint8_t> valid;
   std::vector<std::int32_t> newest_pixel;  // per point: its pixel in the newest depth image (-1: none)
   std::vector<float> newest_range;         // and its range there
-  // Per valid point j (compacted, input order): its input index and sensor-frame coordinates
+  // Per valid point j (compacted; in input order, then in the tests' visiting order from step
+  // 2c on): its input index and sensor-frame coordinates
   // (step 1 reuses sx..proj_range for the points entering an image); per image k and point j,
   // at k * n_valid + j: pixel (-1: none) and range.
   std::vector<std::int32_t> input_index;
   std::vector<float> sx, sy, sz, sdt;  // sdt: time offset (>= 0)
   std::vector<std::int32_t> proj_pixel;
   std::vector<float> proj_range;
-  std::vector<std::int32_t> order;        // the order the tests visit the valid points in
-  std::vector<std::int32_t> slot;         // per point in that order: its index in input order
+  std::vector<std::int32_t> order;        // counting sorts: where each point goes
+  std::vector<std::int32_t> slot;         // per point in visiting order: its index in the frame's record
   std::vector<std::int32_t> block_start;  // counting sort of the points by pixel block
   std::vector<std::uint8_t> occlusion;    // per image k > 0 and point j, at k * n_valid + j: OcclusionPass
+  std::vector<std::uint8_t> free_px;      // PackImage's scratch
   std::vector<std::int32_t> tmp_i32;      // permutation scratch
   std::vector<float> tmp_f32;
   std::vector<std::uint8_t> event_generation;  // per input point: test 4 generation of an event (kNoGeneration: none)
@@ -548,7 +552,10 @@ namespace {
 // The newest static point of pixel i of `img` within tol of range d (a persistent one if
 // asked); nullptr if none.
 const StoredPoint* FirstStatic(const DepthImage& img, std::size_t i, float d, float tol, bool persistent_only = false) {
-  if (img.cells[i].static_min > d + tol || img.cells[i].static_max < d - tol) return nullptr;
+  // Written as differences, as the loop tests: rounding can then never reject a point the loop
+  // would accept (static_min > d + tol could, by a float step), and the packed ranges of a
+  // closed image (StaticInRun), which have no such check, answer alike.
+  if (img.cells[i].static_min - d > tol || d - img.cells[i].static_max > tol) return nullptr;
   for (std::int32_t k = img.cells[i].head; k >= 0; k = img.points[static_cast<std::size_t>(k)].next) {
     const StoredPoint& q = img.points[static_cast<std::size_t>(k)];
     if (q.state == kStatic && std::fabs(q.range_m - d) <= tol && (!persistent_only || q.persistent != 0)) return &q;
@@ -690,19 +697,23 @@ bool FreePixel(const ImageGeometry& geo, const DepthImage& img, std::size_t k, c
          FreeAround(geo, img, k, o.free_max_filled_neighbours);
 }
 
-// When an image closes: every pixel's background for test 1, once per image rather than once
-// per point and image (O(pixels); a point then reads 12 bytes where it read up to 9 cells and
-// their neighbours).
-void PackBackground(const ImageGeometry& geo, DepthImage& img, const DetectorOptions& o, bool free) {
+// When an image closes: packs its static ranges and every pixel's background for test 1, once
+// per image rather than once per point and image (O(points + pixels); a point then reads 12
+// bytes where it read up to 9 cells and their neighbours). free_px: scratch (pixel k is free
+// space).
+void PackImage(const ImageGeometry& geo, DepthImage& img, const DetectorOptions& o, bool persistence, bool free,
+               std::vector<std::uint8_t>& free_px) {
+  img.PackRanges(persistence);
   const std::size_t n = img.cells.size();
-  img.free_px.resize(n);
-  for (std::size_t k = 0; k < n; ++k) img.free_px[k] = FreePixel(geo, img, k, o, free) ? 1 : 0;
+  free_px.resize(n);
+  for (std::size_t k = 0; k < n; ++k) free_px[k] = FreePixel(geo, img, k, o, free) ? 1 : 0;
   img.background.resize(n);
-  const std::uint8_t* free_px = img.free_px.data();
+  const std::uint8_t* is_free = free_px.data();
   for (std::size_t i = 0; i < n; ++i) {
-    img.background[i] = BackgroundOf(geo, img, i, o, [free_px](std::size_t k) { return free_px[k] != 0; });
+    img.background[i] = BackgroundOf(geo, img, i, o, [is_free](std::size_t k) { return is_free[k] != 0; });
   }
   img.background_free = free;
+  img.packed = true;
 }
 
 // Test 1 against one image: p occludes its static background.
@@ -725,18 +736,15 @@ bool OccludesStatic(const ImageGeometry& geo, const DepthImage& img, const Pixel
 }
 
 // Test 1's occlusion against one closed image for n points at once: OccludesStatic's outcome
-// from the image's packed backgrounds, branch-free (a mispredicted branch per point and image
-// cost more than the comparisons). out[j]: 0 no occlusion, 1 occludes a static surface, 3
-// occludes free space only. Like ProjectPoints, cloned for AVX-512 with the same rounding.
+// from the image's packed backgrounds, one pass per image (a 12-byte read and a few compares
+// per point, without the per-point loop's branches around it). out[j]: 0 no occlusion, 1
+// occludes a static surface, 3 occludes free space only.
 struct OcclusionParams {
   bool has_free_margin;
   float free_margin;
   double enter_max, k_depth;
   float enter_min;
 };
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
-__attribute__((target_clones("avx512f", "default")))
-#endif
 void OcclusionPass(const Background* bg, const std::int32_t* pixel, const float* range, std::size_t n,
                    const OcclusionParams& p_in, std::uint8_t* out) {
   const OcclusionParams p = p_in;
@@ -748,7 +756,6 @@ void OcclusionPass(const Background* bg, const std::int32_t* pixel, const float*
     // As OccludesStatic: the margin in double, then rounded to float.
     const float margin =
         (!surface && p.has_free_margin) ? p.free_margin : static_cast<float>(p.enter_max + p.k_depth * d);
-    // & and | rather than && and ||: no branches.
     const bool occludes =
         (px >= 0) & (b.lo != kInf) & ((d + margin < b.lo) | ((b.lo < d - p.enter_min) & (b.hi > d + margin)));
     out[j] = static_cast<std::uint8_t>(occludes ? (surface ? 1 : 3) : 0);
@@ -901,7 +908,8 @@ std::size_t MovingPointDetector::MemoryBytes() const {
   for (const PendingFrame& f : impl_->spare) bytes += f.points.capacity() * sizeof(PendingPoint);
   bytes += impl_->p_W.capacity() * sizeof(Eigen::Vector3f) + impl_->valid.capacity() +
            impl_->newest_pixel.capacity() * sizeof(std::int32_t) + impl_->newest_range.capacity() * sizeof(float) +
-           impl_->event_generation.capacity() + impl_->label_generation.capacity() + impl_->occlusion.capacity();
+           impl_->event_generation.capacity() + impl_->label_generation.capacity() + impl_->occlusion.capacity() +
+           impl_->free_px.capacity();
   bytes += (impl_->input_index.capacity() + impl_->proj_pixel.capacity() + impl_->order.capacity() +
             impl_->block_start.capacity() + impl_->slot.capacity() + impl_->tmp_i32.capacity()) *
            sizeof(std::int32_t);
@@ -938,8 +946,7 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
     DepthImage* img = m.newest >= 0 ? &m.images[static_cast<std::size_t>(m.newest)] : nullptr;
     if (img == nullptr || f.stamp_s - img->open_s >= options_.depth_image_dur_s - 1e-6) {
       if (img != nullptr && options_.packed_images) {
-        img->Pack(options_.static_persist_s > 0.0);
-        PackBackground(m.geo, *img, options_, m.geo.free_range > 0.0F);
+        PackImage(m.geo, *img, options_, options_.static_persist_s > 0.0, m.geo.free_range > 0.0F, m.free_px);
       }
       m.newest = (m.newest + 1) % n_img;
       img = &m.images[static_cast<std::size_t>(m.newest)];

@@ -1346,10 +1346,12 @@ TEST(DetectorOrder, TheTestsDoNotDependOnTheOrderOfThePoints) {
 // The closed depth images answer test 1, the static-consistency checks and test 4's static
 // check from arrays packed when they close (packed_images, the default); the per-pixel lists
 // answer the same questions. Both must give the same labels, frame by frame, with a moving and
-// turning sensor (every image's pose differs) and moving objects. Returns the points each test
-// fired on with the packed images.
+// turning sensor (every image's pose differs) and moving objects. `shuffle`: each frame's points
+// in a random order (the same for both), as a scanning LiDAR gives them, so that the tests visit
+// them in pixel-block order and the frame's record keeps their input order. Returns the points
+// each test fired on with the packed images.
 std::array<long, 5> ExpectPackedLikeLists(const DetectorOptions& o, const Scene& scene, const Sensor& sensor,
-                                          double rate_hz, int frames, const PoseAt& pose_at) {
+                                          double rate_hz, int frames, const PoseAt& pose_at, bool shuffle) {
   DetectorOptions lists = o;
   lists.packed_images = false;
   MovingPointDetector packed(o);
@@ -1359,13 +1361,15 @@ std::array<long, 5> ExpectPackedLikeLists(const DetectorOptions& o, const Scene&
   std::array<long, 5> fired{};
   for (int k = 0; k < frames; ++k) {
     const double t = k / rate_hz;
-    const Frame f = Cast(scene, sensor, t, pose_at, &rng);
+    Frame f = Cast(scene, sensor, t, pose_at, &rng);
+    if (shuffle) std::shuffle(f.points.begin(), f.points.end(), rng);
     EXPECT_TRUE(packed.Detect(t, pose_at(t), f.points, la).ok());
     EXPECT_TRUE(unpacked.Detect(t, pose_at(t), f.points, lb).ok());
     SCOPED_TRACE("frame " + std::to_string(k));
     ExpectSameLabels(la, lb);
     for (const std::uint8_t test : la.test) ++fired[test];
   }
+  EXPECT_GT(packed.MemoryBytes(), unpacked.MemoryBytes()) << "the packed detector packed nothing";
   return fired;
 }
 
@@ -1377,7 +1381,7 @@ TEST(DetectorPacked, PackedImagesLabelAsTheListsDoWithTheCameraPreset) {
     return Pose::FromXyzRpy({0.8 * t, 0.0, 1.0}, 0.0, 0.0, 0.25 * std::sin(2.0 * t));
   };
   const std::array<long, 5> fired =
-      ExpectPackedLikeLists(DetectorOptions::Preset("depth_camera"), scene, Camera(80), 30.0, 45, pose_at);
+      ExpectPackedLikeLists(DetectorOptions::Preset("depth_camera"), scene, Camera(80), 30.0, 45, pose_at, false);
   EXPECT_GT(fired[1], 200) << "test 1 fired: the comparison is not between two empty sets";
   EXPECT_GT(fired[4], 0) << "test 4 fired";
 }
@@ -1391,7 +1395,7 @@ TEST(DetectorPacked, PackedImagesLabelAsTheListsDoWithTheMid360PresetAcrossTheSe
   scene.objects.push_back(Sphere(2, {4.6, -3.0, 1.0}, 0.3, {0.0, 1.5, 0.0}));
   scene.objects.push_back(Sphere(4, {-6.0, -2.0, 1.2}, 0.4, {0.0, 2.0, 0.0}));
   const PoseAt pose_at = [](double t) { return Pose::FromXyzRpy({0.5 * t, 0.3 * t, 1.0}, 0.0, 0.0, 0.3 * t); };
-  const std::array<long, 5> fired = ExpectPackedLikeLists(LidarOptions(), scene, Lidar(1.0), 10.0, 30, pose_at);
+  const std::array<long, 5> fired = ExpectPackedLikeLists(LidarOptions(), scene, Lidar(1.0), 10.0, 30, pose_at, true);
   EXPECT_GT(fired[1], 50) << "test 1 fired: the comparison is not between two empty sets";
 }
 
@@ -1628,13 +1632,18 @@ TEST(DetectorMemory, BoundedByTheConfigurationAndNotGrowing) {
   const Sensor sensor = Camera(40);
   const double rate_hz = 30.0;
   const std::size_t pixels = static_cast<std::size_t>(o.ImageWidth()) * static_cast<std::size_t>(o.ImageHeight());
-  const std::size_t images = static_cast<std::size_t>(o.max_depth_images) *
-                             (pixels * 21 + static_cast<std::size_t>(o.max_points_per_image) * 32);
+  // Per image, at construction: its 24-byte cells and 32-byte points; once it has closed, the
+  // arrays it packs (a 12-byte background and two range starts per pixel, up to two ranges per
+  // point); and one free-space flag per pixel of packing scratch.
+  const auto n_images = static_cast<std::size_t>(o.max_depth_images);
+  const auto capacity = static_cast<std::size_t>(o.max_points_per_image);
+  const std::size_t images = n_images * (pixels * 24 + capacity * 32);
+  const std::size_t packed = n_images * (pixels * (12 + 2 * 4) + capacity * 2 * 4) + pixels;
   // Slack: the frames waiting for the buffer delay plus two recycled ones, at a generous 256
   // bytes per point (the detector's own records are 28 bytes), and 256 KiB of fixed overhead.
   const std::size_t buffered = static_cast<std::size_t>(std::ceil(o.buffer_delay_s * rate_hz)) + 3;
   const std::size_t n_max = sensor.dirs_S.size();
-  const std::size_t bound = images + buffered * n_max * 256 + 256 * 1024;
+  const std::size_t bound = images + packed + buffered * n_max * 256 + 256 * 1024;
   const std::size_t at_start = det.MemoryBytes();
   std::size_t at_100 = 0;
   std::size_t peak = 0;
