@@ -328,6 +328,7 @@ struct MovingPointDetector::Impl {
   std::vector<std::int32_t> order;        // counting sorts: where each point goes
   std::vector<std::int32_t> slot;         // per point in visiting order: its index in the frame's record
   std::vector<std::int32_t> block_start;  // counting sort of the points by pixel block
+  std::vector<std::int32_t> pixel_start;  // counting sort of a frame's points by pixel (step 1)
   std::vector<std::uint8_t> occlusion;    // per image k > 0 and point j, at k * n_valid + j: OcclusionPass
   std::vector<std::uint8_t> free_px;      // PackImage's scratch
   std::vector<std::int32_t> tmp_i32;      // permutation scratch
@@ -966,8 +967,24 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
     }
     m.geo.ProjectBatch(img->R_IW, img->t_IW, m.sx.data(), m.sy.data(), m.sz.data(), np, m.proj_pixel.data(),
                        m.proj_range.data());
+    // They enter in pixel order (a stable counting sort), so that each pixel's points of one
+    // frame, and those of neighbouring pixels, lie side by side in the image's pool: the list
+    // walks of the tests then read few cache lines, where input order (a LiDAR's scan) cost one
+    // per point. Stable: each pixel's list keeps its order.
+    m.pixel_start.assign(m.geo.in_view.size() + 1, 0);
     for (std::size_t j = 0; j < np; ++j) {
-      if (m.proj_pixel[j] < 0) continue;
+      if (m.proj_pixel[j] >= 0) ++m.pixel_start[static_cast<std::size_t>(m.proj_pixel[j]) + 1];
+    }
+    std::partial_sum(m.pixel_start.begin(), m.pixel_start.end(), m.pixel_start.begin());
+    m.order.resize(static_cast<std::size_t>(m.pixel_start.back()));
+    for (std::size_t j = 0; j < np; ++j) {
+      if (m.proj_pixel[j] >= 0) {
+        m.order[static_cast<std::size_t>(m.pixel_start[static_cast<std::size_t>(m.proj_pixel[j])]++)] =
+            static_cast<std::int32_t>(j);
+      }
+    }
+    for (const std::int32_t oj : m.order) {
+      const auto j = static_cast<std::size_t>(oj);
       const PendingPoint& p = f.points[j];
       const auto idx = static_cast<std::size_t>(m.proj_pixel[j]);
       PixelCell& cell = img->cells[idx];
