@@ -318,14 +318,14 @@ struct MovingPointDetector::Impl {
   std::vector<std::int32_t> newest_pixel;  // per point: its pixel in the newest depth image (-1: none)
   std::vector<float> newest_range;         // and its range there
   // Per valid point j (compacted; in input order, then in the tests' visiting order from step
-  // 2c on): its input index and sensor-frame coordinates
-  // (step 1 reuses sx..proj_range for the points entering an image); per image k and point j,
-  // at k * n_valid + j: pixel (-1: none) and range.
+  // 2c on): its input index and sensor-frame coordinates (step 1 reuses sx..proj_range and
+  // order for the points entering an image); per image k and point j, at k * n_valid + j:
+  // pixel (-1: none) and range.
   std::vector<std::int32_t> input_index;
   std::vector<float> sx, sy, sz, sdt;  // sdt: time offset (>= 0)
   std::vector<std::int32_t> proj_pixel;
   std::vector<float> proj_range;
-  std::vector<std::int32_t> order;        // counting sorts: where each point goes
+  std::vector<std::int32_t> order;        // step 1: the points in pixel order; 2c: where each point goes
   std::vector<std::int32_t> slot;         // per point in visiting order: its index in the frame's record
   std::vector<std::int32_t> block_start;  // counting sort of the points by pixel block
   std::vector<std::int32_t> pixel_start;  // counting sort of a frame's points by pixel (step 1)
@@ -912,7 +912,8 @@ std::size_t MovingPointDetector::MemoryBytes() const {
            impl_->event_generation.capacity() + impl_->label_generation.capacity() + impl_->occlusion.capacity() +
            impl_->free_px.capacity();
   bytes += (impl_->input_index.capacity() + impl_->proj_pixel.capacity() + impl_->order.capacity() +
-            impl_->block_start.capacity() + impl_->slot.capacity() + impl_->tmp_i32.capacity()) *
+            impl_->block_start.capacity() + impl_->pixel_start.capacity() + impl_->slot.capacity() +
+            impl_->tmp_i32.capacity()) *
            sizeof(std::int32_t);
   bytes += (impl_->sx.capacity() + impl_->sy.capacity() + impl_->sz.capacity() + impl_->sdt.capacity() +
             impl_->proj_range.capacity() + impl_->tmp_f32.capacity()) *
@@ -968,9 +969,10 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
     m.geo.ProjectBatch(img->R_IW, img->t_IW, m.sx.data(), m.sy.data(), m.sz.data(), np, m.proj_pixel.data(),
                        m.proj_range.data());
     // They enter in pixel order (a stable counting sort), so that each pixel's points of one
-    // frame, and those of neighbouring pixels, lie side by side in the image's pool: the list
-    // walks of the tests then read few cache lines, where input order (a LiDAR's scan) cost one
-    // per point. Stable: each pixel's list keeps its order.
+    // frame, and those of the pixels beside it in its row, lie side by side in the image's pool:
+    // the list walks of the tests read fewer cache lines than in input order (a LiDAR's scan
+    // scatters them). Measured in flight only (docs/detect.md). Stable: each pixel's list keeps
+    // its order.
     m.pixel_start.assign(m.geo.in_view.size() + 1, 0);
     for (std::size_t j = 0; j < np; ++j) {
       if (m.proj_pixel[j] >= 0) ++m.pixel_start[static_cast<std::size_t>(m.proj_pixel[j]) + 1];
@@ -1108,7 +1110,7 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
   // LiDAR's points come in no spatial order, and the tests' cost is mostly cache misses. The
   // compacted points are permuted into that order, so that the tests read their own data in
   // sequence too; m.slot keeps each one's place in input order, where the frame's record holds
-  // it (the order the points enter an image in, and so each pixel's list, stays the input's).
+  // it (so each pixel's list stays in input order: step 1 sorts the record stably by pixel).
   // Points that mostly come in that order already (a depth camera's raster) keep theirs: sorting
   // them cost more than it saved. Each point's outcome depends only on the images, so the order
   // changes no label.
