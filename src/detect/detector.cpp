@@ -295,6 +295,14 @@ struct DepthImage {
 // Which of tests 2 and 3 (they mirror each other).
 enum class Chain { kAway, kTowards };
 
+// Test 1's margins, from the options (set once at construction).
+struct OcclusionParams {
+  bool has_free_margin;
+  float free_margin;
+  double enter_max, k_depth;
+  float enter_min;
+};
+
 struct ChainParams {
   float v_min, acc, occ_depth, occ_rad, cons_depth, cons_rad, cons_dis, edge_depth, edge_rad;
   int times;
@@ -311,6 +319,7 @@ struct MovingPointDetector::Impl {
   std::uint32_t serial = 0;
   double last_stamp_s = -std::numeric_limits<double>::infinity();
   ChainParams away{}, towards{};
+  OcclusionParams occlusion_params{};
   FrameOut frame_out;
   // Per-frame scratch.
   std::vector<Eigen::Vector3f> p_W;
@@ -717,49 +726,39 @@ void PackImage(const ImageGeometry& geo, DepthImage& img, const DetectorOptions&
   img.packed = true;
 }
 
-// Test 1 against one image: p occludes its static background.
+// Test 1's occlusion of a point at range d against a background: 0 none, 1 it occludes a static
+// surface, 3 it occludes free space only. The margin in double, then rounded to float. & and |:
+// no branches, for OcclusionPass's loop.
+std::uint8_t OcclusionOf(const Background& b, float d, const OcclusionParams& p) {
+  const bool surface = b.surface != 0;
+  const float margin =
+      (!surface && p.has_free_margin) ? p.free_margin : static_cast<float>(p.enter_max + p.k_depth * d);
+  const bool occludes = (b.lo != kInf) & ((d + margin < b.lo) | ((b.lo < d - p.enter_min) & (b.hi > d + margin)));
+  return static_cast<std::uint8_t>(occludes ? (surface ? 1 : 3) : 0);
+}
+
+// Test 1 against one image: OcclusionOf p's background there.
 // `free`: free space counts as background at geo.free_range (closed images only).
-bool OccludesStatic(const ImageGeometry& geo, const DepthImage& img, const Pixel& px, const DetectorOptions& o,
-                    bool free, bool* free_only = nullptr) {
+std::uint8_t OccludesStatic(const ImageGeometry& geo, const DepthImage& img, const Pixel& px, const DetectorOptions& o,
+                            const OcclusionParams& p, bool free) {
   const auto own = static_cast<std::size_t>(px.row * geo.width + px.col);
   const Background b =
       img.packed && img.background_free == free
           ? img.background[own]
           : BackgroundOf(geo, img, own, o, [&](std::size_t k) { return FreePixel(geo, img, k, o, free); });
-  if (b.lo == kInf) return false;
-  const float d = px.range_m;
-  if (free_only != nullptr) *free_only = b.surface == 0;
-  const float margin = (b.surface == 0 && o.free_margin_m >= 0.0)
-                           ? static_cast<float>(o.free_margin_m)
-                           : static_cast<float>(o.enter_max_m + o.k_depth_per_m * d);
-  if (d + margin < b.lo) return true;
-  return b.lo < d - static_cast<float>(o.enter_min_m) && b.hi > d + margin;
+  return OcclusionOf(b, px.range_m, p);
 }
 
-// Test 1's occlusion against one closed image for n points at once: OccludesStatic's outcome
-// from the image's packed backgrounds, one pass per image (a 12-byte read and a few compares
-// per point, without the per-point loop's branches around it). out[j]: 0 no occlusion, 1
-// occludes a static surface, 3 occludes free space only.
-struct OcclusionParams {
-  bool has_free_margin;
-  float free_margin;
-  double enter_max, k_depth;
-  float enter_min;
-};
+// Test 1's occlusion against one closed image for n points at once, from the image's packed
+// backgrounds: one pass per image (a 12-byte read and a few compares per point, without the
+// per-point loop's branches around it). out[j]: OcclusionOf (0 for a point outside the image).
 void OcclusionPass(const Background* bg, const std::int32_t* pixel, const float* range, std::size_t n,
                    const OcclusionParams& p_in, std::uint8_t* out) {
   const OcclusionParams p = p_in;
   for (std::size_t j = 0; j < n; ++j) {
     const std::int32_t px = pixel[j];
-    const Background b = bg[px < 0 ? 0 : px];
-    const float d = range[j];
-    const bool surface = b.surface != 0;
-    // As OccludesStatic: the margin in double, then rounded to float.
-    const float margin =
-        (!surface && p.has_free_margin) ? p.free_margin : static_cast<float>(p.enter_max + p.k_depth * d);
-    const bool occludes =
-        (px >= 0) & (b.lo != kInf) & ((d + margin < b.lo) | ((b.lo < d - p.enter_min) & (b.hi > d + margin)));
-    out[j] = static_cast<std::uint8_t>(occludes ? (surface ? 1 : 3) : 0);
+    const std::uint8_t occ = OcclusionOf(bg[px < 0 ? 0 : px], range[j], p);
+    out[j] = px >= 0 ? occ : 0;
   }
 }
 
@@ -889,6 +888,8 @@ MovingPointDetector::MovingPointDetector(const DetectorOptions& options) : optio
                     f(o.occ_rad3),        f(o.map_cons_depth3_m), f(o.map_cons_rad3),
                     f(o.map_cons_dis3_m), f(o.depth_cons_max3_m), f(o.depth_cons_rad3),
                     o.occluded_times3};
+  impl_->occlusion_params = {o.free_margin_m >= 0.0, f(o.free_margin_m), o.enter_max_m, o.k_depth_per_m,
+                             f(o.enter_min_m)};
   impl_->frame_out.Configure(options_);
 }
 
@@ -1159,21 +1160,16 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
   }
   // Test 1's occlusion against every closed image, image by image.
   m.occlusion.resize(static_cast<std::size_t>(std::max(n_views, 1)) * n_valid);
-  const OcclusionParams occ_params{options_.free_margin_m >= 0.0, static_cast<float>(options_.free_margin_m),
-                                   options_.enter_max_m, options_.k_depth_per_m,
-                                   static_cast<float>(options_.enter_min_m)};
   for (int k = 1; k < n_views; ++k) {
     const DepthImage& img = *views[k].img;
     const std::size_t off = static_cast<std::size_t>(k) * n_valid;
     if (img.packed && img.background_free == free_space) {
-      OcclusionPass(img.background.data(), m.proj_pixel.data() + off, m.proj_range.data() + off, n_valid, occ_params,
-                    m.occlusion.data() + off);
+      OcclusionPass(img.background.data(), m.proj_pixel.data() + off, m.proj_range.data() + off, n_valid,
+                    m.occlusion_params, m.occlusion.data() + off);
     } else {  // packed_images off
       for (std::size_t j = 0; j < n_valid; ++j) {
-        bool free_only = false;
         const Pixel px = pixel_in(k, j);
-        const bool occ = px.ok && OccludesStatic(m.geo, img, px, options_, free_space, &free_only);
-        m.occlusion[off + j] = static_cast<std::uint8_t>(occ ? (free_only ? 3 : 1) : 0);
+        m.occlusion[off + j] = px.ok ? OccludesStatic(m.geo, img, px, options_, m.occlusion_params, free_space) : 0;
       }
     }
   }
@@ -1209,16 +1205,10 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
                                       static_cast<float>(options_.map_cons_rad1),
                                       static_cast<float>(options_.map_cons_dis1_m), persistent_only);
         };
-        bool free_only = false;
-        bool occludes = false;
-        if (k == 0) {
-          occludes = OccludesStatic(m.geo, *v.img, px, options_, false, &free_only);
-        } else {
-          const std::uint8_t occ = m.occlusion[static_cast<std::size_t>(k) * n_valid + j];
-          occludes = occ != 0;
-          free_only = occ == 3;
-        }
-        const bool vote = occludes && !consistent(persistence);
+        const std::uint8_t occ = k == 0 ? OccludesStatic(m.geo, *v.img, px, options_, m.occlusion_params, false)
+                                        : m.occlusion[static_cast<std::size_t>(k) * n_valid + j];
+        const bool free_only = occ == 3;
+        const bool vote = occ != 0 && !consistent(persistence);
         if (!surface_reach && !(vote && free_only)) continue;  // only a free-space vote counts here
         suspect = suspect || (vote && (!persistence || !consistent(false)));
         if (vote && (++votes >= thr1 || (free_only && ++free_votes >= free_thr1))) {
