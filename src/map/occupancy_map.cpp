@@ -252,6 +252,14 @@ OccupancyMap::OccupancyMap(const MapOptions& options) : options_(options) {
     for (int y = -r; y <= r; ++y)
       for (int z = -r; z <= r; ++z)
         if (x * x + y * y + z * z <= rc * rc) kernel_.emplace_back(x, y, z);
+  // kernel_ lists z fastest, so each (x, y) column of it is one run of consecutive z.
+  for (const Eigen::Vector3i& k : kernel_) {
+    if (!kernel_runs_.empty() && kernel_runs_.back().dx == k.x() && kernel_runs_.back().dy == k.y()) {
+      ++kernel_runs_.back().len;
+    } else {
+      kernel_runs_.push_back({k.x(), k.y(), k.z(), 1});
+    }
+  }
 }
 
 void OccupancyMap::SetWindowMin(const Cell& c) {
@@ -377,17 +385,29 @@ void OccupancyMap::SetOccupied(const Cell& c, std::size_t li, bool occupied) {
   occupied_[li] = occupied ? 1 : 0;
   const std::uint16_t delta = occupied ? 1 : static_cast<std::uint16_t>(0xFFFF);  // +1 or -1 modulo 2^16
   const Eigen::Vector3i u = c - window_min_;
-  const std::uint32_t* tab = axis_table_.data();
-  const unsigned nx = static_cast<unsigned>(n_.x());
-  const unsigned ny = static_cast<unsigned>(n_.y());
-  const unsigned nz = static_cast<unsigned>(n_.z());
-  for (const Eigen::Vector3i& k : kernel_) {
-    const unsigned ux = static_cast<unsigned>(u.x() + k.x());
-    const unsigned uy = static_cast<unsigned>(u.y() + k.y());
-    const unsigned uz = static_cast<unsigned>(u.z() + k.z());
-    if (ux >= nx || uy >= ny || uz >= nz) continue;  // outside the window
-    std::uint16_t& count = inflation_[tab[ux] + tab[nx + uy] + tab[nx + ny + uz]];
-    count = static_cast<std::uint16_t>(count + delta);
+  const int nx = n_.x();
+  const int ny = n_.y();
+  const int nz = n_.z();
+  const std::uint32_t* tab_x = axis_table_.data();
+  const std::uint32_t* tab_y = tab_x + nx;
+  const std::uint32_t* tab_z = tab_y + ny;
+  std::uint16_t* inflation = inflation_.data();
+  // Run by run along z: a run's cells are consecutive in memory up to the ring buffer's wrap.
+  for (const KernelRun& k : kernel_runs_) {
+    const int ux = u.x() + k.dx;
+    const int uy = u.y() + k.dy;
+    if (static_cast<unsigned>(ux) >= static_cast<unsigned>(nx) ||
+        static_cast<unsigned>(uy) >= static_cast<unsigned>(ny)) {
+      continue;  // outside the window
+    }
+    const int z0 = std::max(u.z() + k.z0, 0);
+    const int z1 = std::min(u.z() + k.z0 + k.len, nz);  // exclusive
+    if (z0 >= z1) continue;
+    std::uint16_t* col = inflation + tab_x[ux] + tab_y[uy];
+    const int lz0 = static_cast<int>(tab_z[z0]);
+    const int first = std::min(z1 - z0, nz - lz0);  // cells before the wrap
+    for (int i = 0; i < first; ++i) col[lz0 + i] = static_cast<std::uint16_t>(col[lz0 + i] + delta);
+    for (int i = 0; i < z1 - z0 - first; ++i) col[i] = static_cast<std::uint16_t>(col[i] + delta);
   }
 }
 
@@ -584,10 +604,12 @@ Status OccupancyMap::InsertStaticPoints(const Eigen::Vector3d& origin_W, const s
   std::uint32_t* touched = touched_bits_.data();
   std::uint32_t* hit_bits = hit_bits_.data();
   const auto apply = [&](std::uint32_t li, bool is_hit) {
-    const float lo = std::clamp(log_odds_[li] + (is_hit ? l_hit_ : l_miss_), l_min_, l_max_);
+    // occupied_ is log_odds_ >= l_occ_ (SetOccupied keeps it so), so only the log-odds are read.
+    const float before = log_odds_[li];
+    const float lo = std::clamp(before + (is_hit ? l_hit_ : l_miss_), l_min_, l_max_);
     log_odds_[li] = lo;
     const bool occ = lo >= l_occ_;
-    if (occ != (occupied_[li] != 0)) {
+    if (occ != (before >= l_occ_)) {
       SetOccupied(GlobalOfLocal(li), li, occ);
       ++stats_.cells_changed;
     }

@@ -234,6 +234,11 @@ class OccupancyMap {
   std::vector<std::uint64_t> end_bits_, end_cut_bits_;  // end cells already cast in the batch (hit / cut rays)
   std::vector<std::uint32_t> ends_;        // cells set in end_bits_ / end_cut_bits_ this batch, to clear them  // per-axis local offsets of the unwrapped window coordinate
   std::vector<Eigen::Vector3i> kernel_;
+  // The kernel as runs along z (the layers' contiguous axis): offsets dx, dy, z0 and a length.
+  struct KernelRun {
+    int dx, dy, z0, len;
+  };
+  std::vector<KernelRun> kernel_runs_;
   MapStats stats_;
 };
 
