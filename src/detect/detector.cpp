@@ -143,6 +143,16 @@ struct ImageGeometry : Projection {
   int max_window = 1;
   std::vector<std::uint8_t> in_view;  // pixel lies inside the sensor's field of view (free space)
   float free_range = 0.0F;           // 0: no free-space evidence
+  // The sensor's blind zone: a point nearer than this to an image's viewpoint could not have
+  // been seen from there. min_range_m in range, or for a pinhole (whose minimum is a depth)
+  // per pixel: min_range_m over the smallest depth-to-range ratio of the pixel's corners.
+  float blind_range = 0.0F;
+  std::vector<float> blind_range_px;  // pinhole only, per pixel
+  bool InBlindZone(const Pixel& px) const {
+    const float b =
+        blind_range_px.empty() ? blind_range : blind_range_px[static_cast<std::size_t>(px.row * width + px.col)];
+    return px.range_m < b;
+  }
 
   // Projects n points given in frame A (coordinates x, y, z) into the image, whose frame I is
   // reached by p_I = R_IA p_A + t_IA: pixel index (-1: outside) and range per point.
@@ -874,6 +884,25 @@ MovingPointDetector::MovingPointDetector(const DetectorOptions& options) : optio
       }
     }
   }
+  g.blind_range = static_cast<float>(options_.min_range_m);
+  if (options_.free_space_pinhole && options_.min_range_m > 0.0) {
+    g.blind_range_px.assign(pixels, kInf);
+    for (int r = 0; r < g.height; ++r) {
+      for (int c = 0; c < g.width; ++c) {
+        double ratio = 1.0;  // depth / range along the pixel's corner rays
+        for (int k = 0; k < 4; ++k) {
+          const double az = g.az_min + (c + (k & 1)) * static_cast<double>(g.hres);
+          const double el = g.el_min + (r + (k >> 1)) * static_cast<double>(g.vres);
+          ratio = std::min(ratio, std::cos(el) * std::cos(az));
+        }
+        // Behind the camera (ratio <= 0) nothing is ever seen: every range is blind.
+        if (ratio > 0.0) {
+          g.blind_range_px[static_cast<std::size_t>(r * g.width + c)] =
+              static_cast<float>(options_.min_range_m / ratio);
+        }
+      }
+    }
+  }
   impl_->images.resize(static_cast<std::size_t>(options_.max_depth_images));
   for (DepthImage& img : impl_->images) {
     img.Allocate(pixels, static_cast<std::size_t>(options_.max_points_per_image));
@@ -919,7 +948,8 @@ std::size_t MovingPointDetector::MemoryBytes() const {
   bytes += (impl_->sx.capacity() + impl_->sy.capacity() + impl_->sz.capacity() + impl_->sdt.capacity() +
             impl_->proj_range.capacity() + impl_->tmp_f32.capacity()) *
            sizeof(float);
-  bytes += impl_->frame_out.MemoryBytes() + impl_->geo.in_view.capacity();
+  bytes += impl_->frame_out.MemoryBytes() + impl_->geo.in_view.capacity() +
+           impl_->geo.blind_range_px.capacity() * sizeof(float);
   return bytes;
 }
 
@@ -1193,7 +1223,12 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
         if (!surface_reach && (!free_space || k == 0 || free_votes + (n_views - k) < free_thr1)) break;
         const View& v = views[k];
         const Pixel px = k == 0 ? newest_px : pixel_in(k, j);
-        if (!px.ok) continue;
+        // An image holds nothing nearer than min_range_m to its viewpoint (the sensor's blind
+        // zone: no return, and no point stored), so where p lay that near it, what the image
+        // saw beyond p's place says nothing about p. A box face coming out of the blind zone
+        // as the vehicle backs away or turns beside it would otherwise occlude the surfaces
+        // and the free space seen past it (docs/detect.md).
+        if (!px.ok || m.geo.InBlindZone(px)) continue;
         // A vote: p occludes the image's static background and no static point of the image
         // lies near it. One vote makes p a suspect; occlusion alone does not, or a surface seen
         // at a grazing angle, whose pixels mix it with the background beyond, holds its own

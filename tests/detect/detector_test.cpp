@@ -201,6 +201,7 @@ struct Scene {
 struct Sensor {
   std::vector<V3> dirs_S;  // unit rays in S, ordered so that rays of equal capture time are adjacent
   double max_range_m = 10.0;
+  double min_range_m = 0.0;  // nearer hits return nothing (and hide what lies behind them)
   double noise_a_m = 0.0;
   double noise_b_per_m = 0.0;
   double sweep_s = 0.0;
@@ -348,7 +349,7 @@ Frame Cast(const Scene& scene, const Sensor& sensor, double t_s, const PoseAt& p
         id = p.id;
       }
     }
-    if (id < 0 || best > sensor.max_range_m) continue;
+    if (id < 0 || best > sensor.max_range_m || best < sensor.min_range_m) continue;
     double range = best;
     if (rng != nullptr) range += (sensor.noise_a_m + sensor.noise_b_per_m * best * best) * gauss(*rng);
     const double wx = o.x + range * d.x;
@@ -605,6 +606,32 @@ TEST(DetectorTest1, SphereCrossingInFrontOfAWallIsFoundByOcclusion) {
   EXPECT_GT(ball.FrameRate(), 0.8);
   EXPECT_GT(ball.TestRate(1), 0.5) << "test 1 fires on most of the ball";
   EXPECT_LT(background.FrameRate(), 5e-3);
+}
+
+// The camera backs away from a box face it starts 0.15 m from, inside its 0.3 m blind zone (as
+// in paper_scene2 seed 21 of dynipc, where the vehicle turned between boxes 0.3-0.6 m away and
+// up to 47 % of the points of a frame were labelled moving). Each face point is nearer
+// than 0.3 m to the viewpoints of the older images, which saw nothing there: the face hid the
+// whole view and returned nothing, and an empty pixel in view counts as free space. (Beyond
+// the face that is a limit: the ground or a wall revealed around it occludes that "free
+// space" and is labelled moving; docs/detect.md.)
+TEST(DetectorTest1, ABoxFaceComingOutOfTheBlindZoneStaysStatic) {
+  if (kSlowBuild) GTEST_SKIP() << kOptimizedOnly;
+  Scene scene;
+  scene.ground = false;
+  scene.objects.push_back(Box(2, {0.35, 0.0, 1.0}, {0.2, 0.3, 0.3}));  // its face at x = 0.15 m
+  Sensor sensor = Camera();
+  sensor.min_range_m = 0.3;
+  const PoseAt backing = [](double t) { return Pose::FromXyzRpy({-0.4 * t, 0.0, 1.0}, 0.0, 0.0, 0.0); };
+  MovingPointDetector det(DetectorOptions::Preset("depth_camera"));
+  Counts face;
+  RunSequence(det, scene, sensor, 30.0, 45, backing, 29, [&](int, double, const Frame& f, const FrameLabels& labels) {
+    for (std::size_t i = 0; i < f.points.size(); ++i) Add(face, labels, i);
+  });
+  SCOPED_TRACE(Report("face: " + Describe(face)));
+  ASSERT_GT(face.points, 20000) << "the face is in view, 0.3 to 0.75 m away, for most of the run";
+  EXPECT_LT(face.FrameRate(), 1e-3);
+  EXPECT_EQ(face.test[1], 0) << "no image votes on a point in its blind zone";
 }
 
 // Runs a detector with options `o` over `scene` from a sensor standing at (0, 0, 1) and counts

@@ -21,9 +21,11 @@
 //     first: p occludes the image if d + margin < static min of its pixel (margin =
 //     enter_max_m + k_depth_per_m * d), or the pixel has static points nearer than
 //     d - enter_min_m and farther than d + margin; an empty pixel uses its 3x3 neighbourhood.
-//     The image votes if p occludes it and is not consistent with its static map (a static
-//     point within the angular window max(map_cons_dis1_m / d, map_cons_rad1) and within
-//     map_cons_depth1_m + map_cons_depth1_per_m * d in range). Dynamic with at least
+//     An image to whose viewpoint p is nearer than min_range_m (for a pinhole, in depth) does
+//     not vote: it could not have seen p there. The image votes if p occludes it and is not
+//     consistent with its static map (a static point within the angular window
+//     max(map_cons_dis1_m / d, map_cons_rad1) and within map_cons_depth1_m +
+//     map_cons_depth1_per_m * d in range). Dynamic with at least
 //     occluded_map_thr1 votes, or free_votes1 votes of images whose background there is free
 //     space only. With static_persist_s > 0, a static point beyond the 3x3 pixels around p
 //     supports only if its surface had been seen that long at its place when captured
@@ -98,7 +100,9 @@ struct DetectorOptions {
   double el_max_deg = 54.0;
   int max_pixel_points = 20;           // reference Mid-360 config
   int max_points_per_image = 120000;   // pool size per image (memory bound); 1.5x a 0.4 s Mid-360 image
-  double min_range_m = 0.3;            // closer points (the vehicle) are left static and not stored; reference blind_dis class
+  // Closer points (the vehicle) are left static and not stored, and no image votes in test 1
+  // on a point this near its viewpoint; reference blind_dis class.
+  double min_range_m = 0.3;
   double max_range_m = 60.0;           // farther points are left static and not stored; our choice
   // Free space (our addition; the reference has none): a sensor that returns nothing within
   // its range along a ray has seen free space there. A pixel of a closed depth image that lies
@@ -225,7 +229,8 @@ struct DetectorOptions {
     v("el_max_deg", s.el_max_deg, "deg", "depth-image elevation range, upper end");
     v("max_pixel_points", s.max_pixel_points, "-", "points stored per pixel; more are dropped");
     v("max_points_per_image", s.max_points_per_image, "-", "points stored per depth image; more are dropped");
-    v("min_range_m", s.min_range_m, "m", "closer points stay static and are not stored");
+    v("min_range_m", s.min_range_m, "m",
+      "closer points stay static and are not stored; no image votes in test 1 on a point this near its viewpoint");
     v("max_range_m", s.max_range_m, "m", "farther points stay static and are not stored");
     v("free_space_range_m", s.free_space_range_m, "m", "empty in-view pixels are background at this range for test 1; 0: off");
     v("free_space_pinhole", s.free_space_pinhole, "-", "the sensor's view is a pinhole (else spherical: an elevation band)");
