@@ -144,8 +144,10 @@ struct ImageGeometry : Projection {
   std::vector<std::uint8_t> in_view;  // pixel lies inside the sensor's field of view (free space)
   float free_range = 0.0F;           // 0: no free-space evidence
   // The sensor's blind zone: a point nearer than this to an image's viewpoint could not have
-  // been seen from there. min_range_m in range, or for a pinhole (whose minimum is a depth)
-  // per pixel: min_range_m over the smallest depth-to-range ratio of the pixel's corners.
+  // been seen from there (nearly: an image's later frames were taken from up to an image's
+  // duration of motion away). min_range_m in range, or with free_space_pinhole (a pinhole,
+  // whose minimum is a depth) per pixel: min_range_m over the smallest depth-to-range ratio of
+  // the pixel's corners, at most over that of the view's corner ray.
   float blind_range = 0.0F;
   std::vector<float> blind_range_px;  // pinhole only, per pixel
   bool InBlindZone(const Pixel& px) const {
@@ -886,6 +888,15 @@ MovingPointDetector::MovingPointDetector(const DetectorOptions& options) : optio
   }
   g.blind_range = static_cast<float>(options_.min_range_m);
   if (options_.free_space_pinhole && options_.min_range_m > 0.0) {
+    // Every point of a pixel came from a frame whose view held it, so its depth-to-range ratio
+    // was at least that of the view's corner ray: the image's margin pixels (filled by frames
+    // turned against the image's own orientation) are blind to that ray's range at most.
+    double fov_ratio = 0.0;  // an unbounded view: no floor
+    if (options_.free_hfov_deg > 0.0 && options_.free_vfov_deg > 0.0) {
+      const double th = std::tan(0.5 * options_.free_hfov_deg * kDeg);
+      const double tv = std::tan(0.5 * options_.free_vfov_deg * kDeg);
+      fov_ratio = 1.0 / std::sqrt(1.0 + th * th + tv * tv);
+    }
     g.blind_range_px.assign(pixels, kInf);
     for (int r = 0; r < g.height; ++r) {
       for (int c = 0; c < g.width; ++c) {
@@ -895,7 +906,8 @@ MovingPointDetector::MovingPointDetector(const DetectorOptions& options) : optio
           const double el = g.el_min + (r + (k >> 1)) * static_cast<double>(g.vres);
           ratio = std::min(ratio, std::cos(el) * std::cos(az));
         }
-        // Behind the camera (ratio <= 0) nothing is ever seen: every range is blind.
+        ratio = std::max(ratio, fov_ratio);
+        // Behind an unbounded pinhole (ratio <= 0) nothing is ever seen: every range is blind.
         if (ratio > 0.0) {
           g.blind_range_px[static_cast<std::size_t>(r * g.width + c)] =
               static_cast<float>(options_.min_range_m / ratio);
@@ -1223,11 +1235,11 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
         if (!surface_reach && (!free_space || k == 0 || free_votes + (n_views - k) < free_thr1)) break;
         const View& v = views[k];
         const Pixel px = k == 0 ? newest_px : pixel_in(k, j);
-        // An image holds nothing nearer than min_range_m to its viewpoint (the sensor's blind
-        // zone: no return, and no point stored), so where p lay that near it, what the image
-        // saw beyond p's place says nothing about p. A box face coming out of the blind zone
-        // as the vehicle backs away or turns beside it would otherwise occlude the surfaces
-        // and the free space seen past it (docs/detect.md).
+        // An image holds almost nothing nearer than min_range_m to its viewpoint (the sensor's
+        // blind zone: no return, and no point stored; each frame's from its own pose), so where
+        // p lay that near it, what the image saw beyond p's place says nothing about p. A box
+        // face coming out of the blind zone as the vehicle backs away or turns beside it would
+        // otherwise occlude the surfaces and the free space seen past it (docs/detect.md).
         if (!px.ok || m.geo.InBlindZone(px)) continue;
         // A vote: p occludes the image's static background and no static point of the image
         // lies near it. One vote makes p a suspect; occlusion alone does not, or a surface seen

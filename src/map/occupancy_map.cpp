@@ -604,7 +604,7 @@ Status OccupancyMap::InsertStaticPoints(const Eigen::Vector3d& origin_W, const s
   std::uint32_t* touched = touched_bits_.data();
   std::uint32_t* hit_bits = hit_bits_.data();
   const auto apply = [&](std::uint32_t li, bool is_hit) {
-    // occupied_ is log_odds_ >= l_occ_ (SetOccupied keeps it so), so only the log-odds are read.
+    // occupied_ is log_odds_ >= l_occ_ (this step and the resets keep it so): only the log-odds are read.
     const float before = log_odds_[li];
     const float lo = std::clamp(before + (is_hit ? l_hit_ : l_miss_), l_min_, l_max_);
     log_odds_[li] = lo;

@@ -201,7 +201,7 @@ struct Scene {
 struct Sensor {
   std::vector<V3> dirs_S;  // unit rays in S, ordered so that rays of equal capture time are adjacent
   double max_range_m = 10.0;
-  double min_range_m = 0.0;  // nearer hits return nothing (and hide what lies behind them)
+  double min_depth_m = 0.0;  // hits nearer in depth (along x of S) return nothing and hide what lies behind
   double noise_a_m = 0.0;
   double noise_b_per_m = 0.0;
   double sweep_s = 0.0;
@@ -349,7 +349,8 @@ Frame Cast(const Scene& scene, const Sensor& sensor, double t_s, const PoseAt& p
         id = p.id;
       }
     }
-    if (id < 0 || best > sensor.max_range_m || best < sensor.min_range_m) continue;
+    if (id < 0 || best > sensor.max_range_m || (sensor.min_depth_m > 0.0 && best * d_S.x < sensor.min_depth_m))
+      continue;
     double range = best;
     if (rng != nullptr) range += (sensor.noise_a_m + sensor.noise_b_per_m * best * best) * gauss(*rng);
     const double wx = o.x + range * d.x;
@@ -608,20 +609,21 @@ TEST(DetectorTest1, SphereCrossingInFrontOfAWallIsFoundByOcclusion) {
   EXPECT_LT(background.FrameRate(), 5e-3);
 }
 
-// The camera backs away from a box face it starts 0.15 m from, inside its 0.3 m blind zone (as
-// in paper_scene2 seed 21 of dynipc, where the vehicle turned between boxes 0.3-0.6 m away and
-// up to 47 % of the points of a frame were labelled moving). Each face point is nearer
-// than 0.3 m to the viewpoints of the older images, which saw nothing there: the face hid the
-// whole view and returned nothing, and an empty pixel in view counts as free space. (Beyond
-// the face that is a limit: the ground or a wall revealed around it occludes that "free
-// space" and is labelled moving; docs/detect.md.)
+// The camera backs away from a box face it starts 0.15 m from, inside its blind zone (0.3 m in
+// depth, as the simulated camera's), as in paper_scene2 seed 21 of dynipc: the vehicle turned
+// between boxes 0.3-0.8 m from its center and up to 47 % of the points of a frame were
+// labelled moving. In the first second the face's points lie in the blind zone of older
+// images, which saw nothing there while the face, under 0.2 m away, hid the whole view and
+// returned nothing (an empty pixel in view counts as free space). (Around the face that is a
+// limit: the ground revealed there occludes that "free space" and fires test 1, though the
+// frame-out drops it; docs/detect.md.)
 TEST(DetectorTest1, ABoxFaceComingOutOfTheBlindZoneStaysStatic) {
   if (kSlowBuild) GTEST_SKIP() << kOptimizedOnly;
   Scene scene;
   scene.ground = false;
   scene.objects.push_back(Box(2, {0.35, 0.0, 1.0}, {0.2, 0.3, 0.3}));  // its face at x = 0.15 m
   Sensor sensor = Camera();
-  sensor.min_range_m = 0.3;
+  sensor.min_depth_m = 0.3;
   const PoseAt backing = [](double t) { return Pose::FromXyzRpy({-0.4 * t, 0.0, 1.0}, 0.0, 0.0, 0.0); };
   MovingPointDetector det(DetectorOptions::Preset("depth_camera"));
   Counts face;

@@ -21,8 +21,9 @@
 //     first: p occludes the image if d + margin < static min of its pixel (margin =
 //     enter_max_m + k_depth_per_m * d), or the pixel has static points nearer than
 //     d - enter_min_m and farther than d + margin; an empty pixel uses its 3x3 neighbourhood.
-//     An image to whose viewpoint p is nearer than min_range_m (for a pinhole, in depth) does
-//     not vote: it could not have seen p there. The image votes if p occludes it and is not
+//     An image to whose viewpoint p is nearer than min_range_m (in depth with
+//     free_space_pinhole) does not vote: it could not have seen p there (nearly: its frames
+//     were taken over depth_image_dur_s). The image votes if p occludes it and is not
 //     consistent with its static map (a static point within the angular window
 //     max(map_cons_dis1_m / d, map_cons_rad1) and within map_cons_depth1_m +
 //     map_cons_depth1_per_m * d in range). Dynamic with at least
@@ -101,7 +102,8 @@ struct DetectorOptions {
   int max_pixel_points = 20;           // reference Mid-360 config
   int max_points_per_image = 120000;   // pool size per image (memory bound); 1.5x a 0.4 s Mid-360 image
   // Closer points (the vehicle) are left static and not stored, and no image votes in test 1
-  // on a point this near its viewpoint; reference blind_dis class.
+  // on a point this near its viewpoint (in depth with free_space_pinhole: a camera's minimum is
+  // a depth); reference blind_dis class.
   double min_range_m = 0.3;
   double max_range_m = 60.0;           // farther points are left static and not stored; our choice
   // Free space (our addition; the reference has none): a sensor that returns nothing within
@@ -109,7 +111,9 @@ struct DetectorOptions {
   // inside the sensor's field of view and holds no point then counts, for test 1, as static
   // background at free_space_range_m, so an object against the sky is still found.
   double free_space_range_m = 0.0;     // 0: off; presets: the simulated sensor's max range
-  bool free_space_pinhole = false;     // field of view: pinhole (hfov x vfov about x) or spherical (el range, all azimuths)
+  // The sensor's field of view: a pinhole (hfov x vfov about x) or spherical (el range, all
+  // azimuths); for free space, and a pinhole's blind zone is a depth (min_range_m).
+  bool free_space_pinhole = false;
   double free_hfov_deg = 0.0;          // pinhole: full horizontal field of view
   double free_vfov_deg = 0.0;          // pinhole: full vertical field of view
   double free_el_min_deg = -7.0;       // spherical: sensor elevation range (Mid-360)
@@ -230,10 +234,12 @@ struct DetectorOptions {
     v("max_pixel_points", s.max_pixel_points, "-", "points stored per pixel; more are dropped");
     v("max_points_per_image", s.max_points_per_image, "-", "points stored per depth image; more are dropped");
     v("min_range_m", s.min_range_m, "m",
-      "closer points stay static and are not stored; no image votes in test 1 on a point this near its viewpoint");
+      "closer points stay static and are not stored; no image votes in test 1 on a point this near its viewpoint "
+      "(in depth with free_space_pinhole)");
     v("max_range_m", s.max_range_m, "m", "farther points stay static and are not stored");
     v("free_space_range_m", s.free_space_range_m, "m", "empty in-view pixels are background at this range for test 1; 0: off");
-    v("free_space_pinhole", s.free_space_pinhole, "-", "the sensor's view is a pinhole (else spherical: an elevation band)");
+    v("free_space_pinhole", s.free_space_pinhole, "-",
+      "the sensor's view is a pinhole (else spherical: an elevation band); its blind zone is then a depth");
     v("free_hfov_deg", s.free_hfov_deg, "deg", "pinhole view: full horizontal field of view");
     v("free_vfov_deg", s.free_vfov_deg, "deg", "pinhole view: full vertical field of view");
     v("free_el_min_deg", s.free_el_min_deg, "deg", "spherical view: lowest elevation");
