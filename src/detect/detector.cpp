@@ -7,6 +7,7 @@
 #include <limits>
 #include <numbers>
 #include <numeric>
+#include <utility>
 
 #include "dynfly/core/fast_math.hpp"
 #include "frame_out.hpp"
@@ -865,10 +866,16 @@ MovingPointDetector::MovingPointDetector(const DetectorOptions& options) : optio
   const auto pixels = static_cast<std::size_t>(g.width) * static_cast<std::size_t>(g.height);
   g.free_range = static_cast<float>(options_.free_space_range_m);
   g.in_view.assign(pixels, 0);
+  // Corner k (0-3) of pixel (c, r): its azimuth and elevation.
+  const auto corner = [&g](int c, int r, int k) {
+    return std::pair<double, double>{g.az_min + (c + (k & 1)) * static_cast<double>(g.hres),
+                                     g.el_min + (r + (k >> 1)) * static_cast<double>(g.vres)};
+  };
+  // The pinhole view's half-width tangents (free_hfov_deg, free_vfov_deg).
+  const double th = std::tan(0.5 * options_.free_hfov_deg * kDeg);
+  const double tv = std::tan(0.5 * options_.free_vfov_deg * kDeg);
   if (g.free_range > 0.0F) {
     // A pixel is in view when all four corners are (so a partly covered pixel never counts).
-    const double th = std::tan(0.5 * options_.free_hfov_deg * kDeg);
-    const double tv = std::tan(0.5 * options_.free_vfov_deg * kDeg);
     const auto corner_in_view = [&](double az, double el) {
       if (!options_.free_space_pinhole) return el >= options_.free_el_min_deg * kDeg && el <= options_.free_el_max_deg * kDeg;
       const Eigen::Vector3d d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
@@ -878,8 +885,7 @@ MovingPointDetector::MovingPointDetector(const DetectorOptions& options) : optio
       for (int c = 0; c < g.width; ++c) {
         bool in = true;
         for (int k = 0; k < 4 && in; ++k) {
-          const double az = g.az_min + (c + (k & 1)) * static_cast<double>(g.hres);
-          const double el = g.el_min + (r + (k >> 1)) * static_cast<double>(g.vres);
+          const auto [az, el] = corner(c, r, k);
           in = corner_in_view(az, el);
         }
         g.in_view[static_cast<std::size_t>(r * g.width + c)] = in ? 1 : 0;
@@ -891,19 +897,15 @@ MovingPointDetector::MovingPointDetector(const DetectorOptions& options) : optio
     // Every point of a pixel came from a frame whose view held it, so its depth-to-range ratio
     // was at least that of the view's corner ray: the image's margin pixels (filled by frames
     // turned against the image's own orientation) are blind to that ray's range at most.
-    double fov_ratio = 0.0;  // an unbounded view: no floor
-    if (options_.free_hfov_deg > 0.0 && options_.free_vfov_deg > 0.0) {
-      const double th = std::tan(0.5 * options_.free_hfov_deg * kDeg);
-      const double tv = std::tan(0.5 * options_.free_vfov_deg * kDeg);
-      fov_ratio = 1.0 / std::sqrt(1.0 + th * th + tv * tv);
-    }
+    // An unbounded view (a field of view of 0): no floor.
+    const double fov_ratio =
+        options_.free_hfov_deg > 0.0 && options_.free_vfov_deg > 0.0 ? 1.0 / std::sqrt(1.0 + th * th + tv * tv) : 0.0;
     g.blind_range_px.assign(pixels, kInf);
     for (int r = 0; r < g.height; ++r) {
       for (int c = 0; c < g.width; ++c) {
         double ratio = 1.0;  // depth / range along the pixel's corner rays
         for (int k = 0; k < 4; ++k) {
-          const double az = g.az_min + (c + (k & 1)) * static_cast<double>(g.hres);
-          const double el = g.el_min + (r + (k >> 1)) * static_cast<double>(g.vres);
+          const auto [az, el] = corner(c, r, k);
           ratio = std::min(ratio, std::cos(el) * std::cos(az));
         }
         ratio = std::max(ratio, fov_ratio);

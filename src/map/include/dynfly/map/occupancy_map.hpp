@@ -232,7 +232,7 @@ class OccupancyMap {
   std::vector<std::uint32_t> axis_table_;  // per-axis local offsets of the window-relative coordinate
   Eigen::Vector3d base_W_ = Eigen::Vector3d::Zero();  // corner of the window's first cell
   std::vector<std::uint64_t> end_bits_, end_cut_bits_;  // end cells already cast in the batch (hit / cut rays)
-  std::vector<std::uint32_t> ends_;        // cells set in end_bits_ / end_cut_bits_ this batch, to clear them  // per-axis local offsets of the unwrapped window coordinate
+  std::vector<std::uint32_t> ends_;  // cells set in end_bits_ / end_cut_bits_ this batch, to clear them
   std::vector<Eigen::Vector3i> kernel_;
   // The kernel as runs along z (the layers' contiguous axis): offsets dx, dy, z0 and a length.
   struct KernelRun {
