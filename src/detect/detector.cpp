@@ -151,10 +151,9 @@ struct ImageGeometry : Projection {
   // the pixel's corners, at most over that of the view's corner ray.
   float blind_range = 0.0F;
   std::vector<float> blind_range_px;  // pinhole only, per pixel
-  bool InBlindZone(const Pixel& px) const {
-    const float b =
-        blind_range_px.empty() ? blind_range : blind_range_px[static_cast<std::size_t>(px.row * width + px.col)];
-    return px.range_m < b;
+  bool InBlindZone(const Pixel& px) const { return InBlindZone(px.row * width + px.col, px.range_m); }
+  bool InBlindZone(std::int32_t pixel, float range) const {
+    return range < (blind_range_px.empty() ? blind_range : blind_range_px[static_cast<std::size_t>(pixel)]);
   }
 
   // Projects n points given in frame A (coordinates x, y, z) into the image, whose frame I is
@@ -259,13 +258,19 @@ struct DepthImage {
   // Closed: every pixel's background for test 1 (PackImage), with free space or without.
   std::vector<Background> background;
   bool background_free = false;
+  // Per pixel: some pixel of the 3x3 around it holds a dynamic point that test 4 may continue
+  // (generation below carry_generations), set as points enter. Test 4 looks no further where
+  // it is 0, as for nearly every point.
+  std::vector<std::uint8_t> carry_near;
 
   void Allocate(std::size_t pixels, std::size_t capacity) {
     cells.assign(pixels, PixelCell{});
+    carry_near.assign(pixels, 0);
     points.reserve(capacity);
   }
   void Open(double stamp_s, const Pose& T_WS) {
     std::fill(cells.begin(), cells.end(), PixelCell{});
+    std::fill(carry_near.begin(), carry_near.end(), 0);
     points.clear();
     packed = false;
     in_use = true;
@@ -276,7 +281,7 @@ struct DepthImage {
     t_IW = T_IW.p.cast<float>();
   }
   std::size_t Bytes() const {
-    return cells.capacity() * sizeof(PixelCell) + points.capacity() * sizeof(StoredPoint) +
+    return cells.capacity() * sizeof(PixelCell) + carry_near.capacity() + points.capacity() * sizeof(StoredPoint) +
            (static_start.capacity() + persistent_start.capacity()) * sizeof(std::int32_t) +
            (static_range.capacity() + persistent_range.capacity()) * sizeof(float) +
            background.capacity() * sizeof(Background);
@@ -764,14 +769,20 @@ std::uint8_t OccludesStatic(const ImageGeometry& geo, const DepthImage& img, con
 
 // Test 1's occlusion against one closed image for n points at once, from the image's packed
 // backgrounds: one pass per image (a 12-byte read and a few compares per point, without the
-// per-point loop's branches around it). out[j]: OcclusionOf (0 for a point outside the image).
-void OcclusionPass(const Background* bg, const std::int32_t* pixel, const float* range, std::size_t n,
-                   const OcclusionParams& p_in, std::uint8_t* out) {
+// per-point loop's branches around it). out[j]: OcclusionOf, 0 for a point outside the image
+// or in its blind zone (where the image does not vote: the loop of the tests then reads one
+// byte per image for most points).
+void OcclusionPass(const ImageGeometry& geo, const Background* bg, const std::int32_t* pixel, const float* range,
+                   std::size_t n, const OcclusionParams& p_in, std::uint8_t* out) {
   const OcclusionParams p = p_in;
+  const float* blind_px = geo.blind_range_px.empty() ? nullptr : geo.blind_range_px.data();
+  const float blind = geo.blind_range;
   for (std::size_t j = 0; j < n; ++j) {
     const std::int32_t px = pixel[j];
-    const std::uint8_t occ = OcclusionOf(bg[px < 0 ? 0 : px], range[j], p);
-    out[j] = px >= 0 ? occ : 0;
+    const std::size_t u = static_cast<std::size_t>(px < 0 ? 0 : px);
+    const std::uint8_t occ = OcclusionOf(bg[u], range[j], p);
+    const bool sees = px >= 0 && !(range[j] < (blind_px != nullptr ? blind_px[u] : blind));
+    out[j] = sees ? occ : 0;
   }
 }
 
@@ -845,6 +856,15 @@ std::uint8_t CarryGeneration(const ImageGeometry& geo, const DepthImage& img, co
     return false;
   });
   return best;
+}
+
+// Marks the 3x3 pixels around pixel i of `img` as near a dynamic point test 4 may continue. Out
+// of line: inlined into the insertion loop, it made the whole detector slower (measured).
+[[gnu::noinline]] void MarkCarryNear(const ImageGeometry& geo, DepthImage& img, std::size_t i) {
+  geo.ForWindow(static_cast<int>(i) % geo.width, static_cast<int>(i) / geo.width, 1, 1, [&](int k) {
+    img.carry_near[static_cast<std::size_t>(k)] = 1;
+    return false;
+  });
 }
 
 }  // namespace
@@ -1063,6 +1083,7 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
         cell.static_max = std::max(cell.static_max, s.range_m);
       } else if (s.state >= kDynamic) {
         cell.min_generation = std::min<std::uint8_t>(cell.min_generation, s.state - kDynamic);
+        if (s.state - kDynamic < options_.carry_generations) MarkCarryNear(m.geo, *img, idx);
       }
     }
     m.spare.push_back(std::move(f));
@@ -1202,19 +1223,30 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
     m.newest_pixel[i] = m.proj_pixel[j];
     m.newest_range[i] = m.proj_range[j];
   }
-  // Test 1's occlusion against every closed image, image by image.
+  // Test 1's occlusion of point j against closed image k: 0 outside it and in its blind zone.
+  const auto occlusion_at = [&](int k, std::size_t j) -> std::uint8_t {
+    const DepthImage& img = *views[k].img;
+    const std::size_t u = static_cast<std::size_t>(k) * n_valid + j;
+    const std::int32_t pixel = m.proj_pixel[u];
+    const float range = m.proj_range[u];
+    if (pixel < 0 || m.geo.InBlindZone(pixel, range)) return 0;
+    if (img.packed && img.background_free == free_space) {
+      return OcclusionOf(img.background[static_cast<std::size_t>(pixel)], range, m.occlusion_params);
+    }
+    return OccludesStatic(m.geo, img, m.geo.PixelAt(pixel, range), options_, m.occlusion_params, free_space);
+  };
+  // Against every closed image but the oldest, image by image. The loop below reaches the
+  // oldest only for points with a vote already (with the reference's two votes needed), so it
+  // asks for that code point by point.
   m.occlusion.resize(static_cast<std::size_t>(std::max(n_views, 1)) * n_valid);
-  for (int k = 1; k < n_views; ++k) {
+  for (int k = 1; k + 1 < n_views; ++k) {
     const DepthImage& img = *views[k].img;
     const std::size_t off = static_cast<std::size_t>(k) * n_valid;
     if (img.packed && img.background_free == free_space) {
-      OcclusionPass(img.background.data(), m.proj_pixel.data() + off, m.proj_range.data() + off, n_valid,
+      OcclusionPass(m.geo, img.background.data(), m.proj_pixel.data() + off, m.proj_range.data() + off, n_valid,
                     m.occlusion_params, m.occlusion.data() + off);
     } else {  // packed_images off
-      for (std::size_t j = 0; j < n_valid; ++j) {
-        const Pixel px = pixel_in(k, j);
-        m.occlusion[off + j] = px.ok ? OccludesStatic(m.geo, img, px, options_, m.occlusion_params, free_space) : 0;
-      }
+      for (std::size_t j = 0; j < n_valid; ++j) m.occlusion[off + j] = occlusion_at(k, j);
     }
   }
   // 2e. The three tests, against the images as they were before this frame.
@@ -1236,13 +1268,19 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
         const bool surface_reach = votes + (n_views - k) >= thr1;
         if (!surface_reach && (!free_space || k == 0 || free_votes + (n_views - k) < free_thr1)) break;
         const View& v = views[k];
-        const Pixel px = k == 0 ? newest_px : pixel_in(k, j);
         // An image holds almost nothing nearer than min_range_m to its viewpoint (the sensor's
         // blind zone: no return, and no point stored; each frame's from its own pose), so where
         // p lay that near it, what the image saw beyond p's place says nothing about p. A box
         // face coming out of the blind zone as the vehicle backs away or turns beside it would
-        // otherwise occlude the surfaces and the free space seen past it (docs/detect.md).
-        if (!px.ok || m.geo.InBlindZone(px)) continue;
+        // otherwise occlude the surfaces and the free space seen past it (docs/detect.md). The
+        // closed images' codes are 0 there (and outside them), as where p occludes nothing:
+        // each is no vote.
+        if (k == 0 && (!newest_px.ok || m.geo.InBlindZone(newest_px))) continue;
+        const std::uint8_t occ = k == 0 ? OccludesStatic(m.geo, *v.img, newest_px, options_, m.occlusion_params, false)
+                                 : k + 1 == n_views ? occlusion_at(k, j)
+                                                    : m.occlusion[static_cast<std::size_t>(k) * n_valid + j];
+        if (occ == 0) continue;
+        const Pixel px = k == 0 ? newest_px : pixel_in(k, j);
         // A vote: p occludes the image's static background and no static point of the image
         // lies near it. One vote makes p a suspect; occlusion alone does not, or a surface seen
         // at a grazing angle, whose pixels mix it with the background beyond, holds its own
@@ -1254,10 +1292,8 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
                                       static_cast<float>(options_.map_cons_rad1),
                                       static_cast<float>(options_.map_cons_dis1_m), persistent_only);
         };
-        const std::uint8_t occ = k == 0 ? OccludesStatic(m.geo, *v.img, px, options_, m.occlusion_params, false)
-                                        : m.occlusion[static_cast<std::size_t>(k) * n_valid + j];
         const bool free_only = occ == 3;
-        const bool vote = occ != 0 && !consistent(persistence);
+        const bool vote = !consistent(persistence);
         if (!surface_reach && !(vote && free_only)) continue;  // only a free-space vote counts here
         suspect = suspect || (vote && (!persistence || !consistent(false)));
         if (vote && (++votes >= thr1 || (free_only && ++free_votes >= free_thr1))) {
@@ -1284,7 +1320,8 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
       }
     }
     std::uint8_t generation = fired != 0 ? 0 : kNoGeneration;
-    if (fired == 0 && options_.carry_generations > 0 && newest_px.ok) {
+    if (fired == 0 && options_.carry_generations > 0 && newest_px.ok &&
+        views[0].img->carry_near[static_cast<std::size_t>(newest_px.row * m.geo.width + newest_px.col)] != 0) {
       std::uint8_t g = CarryGeneration(m.geo, *views[0].img, newest_px, t_p, options_);
       // Not on a surface the newest image holds static, nor one an older image holds static
       // and persistent (a box the object's frame-out box took).

@@ -1237,6 +1237,62 @@ TEST(DetectorSeam, BallCrossingAzimuthPiIsFoundLikeOneCrossingAzimuthZero) {
   EXPECT_LT(walls.FrameRate(), 2e-3);
 }
 
+// A ball moving radially towards and away from a static LiDAR in the walled room, along
+// azimuth az of the sensor; counts over t >= 1 s. The scene is symmetric under quarter turns,
+// and so are the sensor's rays (0.75 degree columns, their first at -90 degrees, away from the
+// images' seam, as the frame-out's RANSAC samples the points by their input order), the
+// depth images' 420 columns, and the sensor's timing (no sweep: every point at the frame's
+// stamp) and noise (none): the ball at az = pi, its points on both sides of the seam, then
+// meets every pixel and range that it meets at az = 0, turned by 210 columns.
+Counts RadialBall(double az, Counts& rest) {
+  const Eigen::Vector3d u(std::cos(az), std::sin(az), 0.0);
+  Scene scene = StaticRoomAround();
+  scene.objects.resize(4);  // the walls only
+  Primitive ball = Sphere(20, Eigen::Vector3d(0.0, 0.0, 1.0) + 3.0 * u, 0.4);
+  ball.amp_W = -2.0 * u;  // 1-5 m from the sensor
+  ball.omega_rad_s = 2.0;
+  scene.objects.push_back(ball);
+  DetectorOptions o = LidarOptions();
+  o.hor_res_rad = 2.0 * std::numbers::pi / 420.0;
+  MovingPointDetector det(o);
+  Sensor sensor = Lidar();
+  sensor.dirs_S = GridDirections(-90.0, 270.0, 0.75, -15.0, 15.0, 0.75);
+  sensor.sweep_s = 0.0;
+  sensor.noise_a_m = 0.0;
+  Counts c;
+  RunSequence(det, scene, sensor, 10.0, 30, StaticPose({0.0, 0.0, 1.0}), 41,
+              [&](int, double t, const Frame& f, const FrameLabels& labels) {
+                if (t < 1.0) return;
+                for (std::size_t i = 0; i < f.points.size(); ++i) {
+                  Add(f.truth[i] == 20 ? c : rest, labels, i);
+                }
+              });
+  return c;
+}
+
+TEST(DetectorSeam, ABallMovingAlongAzimuthPiIsLabelledAsAlongAzimuthZero) {
+  // Every test's windows and test 4's flags wrap at the seam: a ball there must get the labels
+  // it gets anywhere else, test by test (tests 2-4 fire on it too, as it moves along the beam).
+  Counts rest_ahead, rest_behind, rest_side;
+  const Counts ahead = RadialBall(0.0, rest_ahead);
+  const Counts behind = RadialBall(std::numbers::pi, rest_behind);
+  const Counts side = RadialBall(0.5 * std::numbers::pi, rest_side);
+  SCOPED_TRACE(Report("ahead: ball " + Describe(ahead) + " | behind: ball " + Describe(behind) + " | side: ball " +
+                      Describe(side) + " | rest behind " + Describe(rest_behind)));
+  ASSERT_GT(ahead.points, 5000);
+  EXPECT_GT(ahead.FrameRate(), 0.5);
+  for (int k = 2; k <= 4; ++k) EXPECT_GT(ahead.test[k], 100) << "test " << k;
+  // Equal up to rounding (the rays' directions are computed per angle): within 0.2 % of the points.
+  const double tol = 0.002 * static_cast<double>(ahead.points);
+  for (const Counts* c : {&behind, &side}) {
+    EXPECT_EQ(c->points, ahead.points);
+    EXPECT_NEAR(c->point_dyn, ahead.point_dyn, tol);
+    EXPECT_NEAR(c->frame_dyn, ahead.frame_dyn, tol);
+    for (int k = 1; k <= 4; ++k) EXPECT_NEAR(c->test[k], ahead.test[k], tol) << "test " << k;
+  }
+  EXPECT_LT(rest_behind.FrameRate(), 2e-3);
+}
+
 // ---------------------------------------------------------------------------------------------
 // Bad input
 

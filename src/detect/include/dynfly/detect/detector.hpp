@@ -67,7 +67,7 @@
 // Cost per frame of n points: O(n * max_depth_images) projections and O(1) pixel reads for
 // the tests (windowed searches only for the few candidates that pass the cheap checks),
 // O(n + pixels) insertion, O(points + pixels) per image when it closes (its packing),
-// O(n * clusters) frame-out. Memory: max_depth_images * (pixels * 24 bytes +
+// O(n * clusters) frame-out. Memory: max_depth_images * (pixels * 25 bytes +
 // max_points_per_image * 32 bytes) fixed at construction, plus each image's packed arrays
 // (allocated at its first closing) and the buffered frames (docs/detect.md, "Memory").
 #pragma once
