@@ -2,11 +2,13 @@
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <deque>
 #include <limits>
 #include <numbers>
 #include <numeric>
+#include <tuple>
 #include <utility>
 
 #include "dynfly/core/fast_math.hpp"
@@ -410,6 +412,9 @@ DetectorOptions DetectorOptions::Preset(const std::string& name) {
     // flown recordings, docs/detect.md; a 0.2 m occlusion margin as well labelled a turning
     // sensor's static room).
     o.map_cons_depth1_m = 0.2;
+    // Measured in flight (docs/detect.md): the forest's recordings score a little higher with the
+    // ground under the events, but its flights fail more.
+    o.ground_under_events = false;
     return o;
   }
   if (name == "depth_camera") {
@@ -1033,11 +1038,13 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
     }
     m.geo.ProjectBatch(img->R_IW, img->t_IW, m.sx.data(), m.sy.data(), m.sz.data(), np, m.proj_pixel.data(),
                        m.proj_range.data());
-    // They enter in pixel order (a stable counting sort), so that each pixel's points of one
-    // frame, and those of the pixels beside it in its row, lie side by side in the image's pool:
-    // the list walks of the tests read fewer cache lines than in input order (a LiDAR's scan
-    // scatters them). Measured in flight only (docs/detect.md). Stable: each pixel's list keeps
-    // its order.
+    // They enter in pixel order (a counting sort), so that each pixel's points of one frame, and
+    // those of the pixels beside it in its row, lie side by side in the image's pool: the list
+    // walks of the tests read fewer cache lines than in input order (a LiDAR's scan scatters
+    // them). Measured in flight only (docs/detect.md). Within a pixel by range (then position),
+    // not in input order: a list's order decides which static point a point inherits its
+    // surface's first-seen time from, a tie between equally long chain links, and which points
+    // a full pixel drops, and the labels must not depend on the order a driver gives the points.
     m.pixel_start.assign(m.geo.in_view.size() + 1, 0);
     for (std::size_t j = 0; j < np; ++j) {
       if (m.proj_pixel[j] >= 0) ++m.pixel_start[static_cast<std::size_t>(m.proj_pixel[j]) + 1];
@@ -1049,6 +1056,30 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
         m.order[static_cast<std::size_t>(m.pixel_start[static_cast<std::size_t>(m.proj_pixel[j])]++)] =
             static_cast<std::int32_t>(j);
       }
+    }
+    const auto before = [&](std::int32_t x, std::int32_t y) {  // by range, then position, then index
+      const float rx = m.proj_range[static_cast<std::size_t>(x)];
+      const float ry = m.proj_range[static_cast<std::size_t>(y)];
+      if (rx != ry) return rx < ry;
+      const auto key = [&](std::int32_t j) {
+        const Eigen::Vector3f& p = f.points[static_cast<std::size_t>(j)].p_W;
+        return std::make_tuple(std::bit_cast<std::uint32_t>(p.x()), std::bit_cast<std::uint32_t>(p.y()),
+                               std::bit_cast<std::uint32_t>(p.z()), j);
+      };
+      return key(x) < key(y);
+    };
+    // Each pixel's run of a few points, by insertion.
+    std::int32_t* ord = m.order.data();
+    for (std::size_t a = 0; a < m.order.size();) {
+      const std::int32_t px = m.proj_pixel[static_cast<std::size_t>(ord[a])];
+      std::size_t b = a + 1;
+      for (; b < m.order.size() && m.proj_pixel[static_cast<std::size_t>(ord[b])] == px; ++b) {
+        const std::int32_t v = ord[b];
+        std::size_t k = b;
+        for (; k > a && before(v, ord[k - 1]); --k) ord[k] = ord[k - 1];
+        ord[k] = v;
+      }
+      a = b;
     }
     for (const std::int32_t oj : m.order) {
       const auto j = static_cast<std::size_t>(oj);

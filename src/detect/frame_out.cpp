@@ -2,8 +2,10 @@
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <numbers>
+#include <tuple>
 
 #include "dynfly/core/fast_math.hpp"
 
@@ -107,6 +109,7 @@ std::size_t FrameOut::MemoryBytes() const {
   b += comps_.capacity() * sizeof(Component) + lv_event_.capacity() + lv_member_.capacity() + point_member_.capacity() +
        point_seen_.capacity();
   for (const auto& c : candidates_) b += c.capacity() * sizeof(int);
+  b += cand_keys_.capacity() * sizeof(CandidateKey);
   return b;
 }
 
@@ -155,10 +158,11 @@ void FrameOut::Run(const std::vector<Eigen::Vector3f>& p_W, const std::vector<st
     const Eigen::Vector3i& x = ev_coord_[static_cast<std::size_t>(v)];
     if (c < 0) {
       c = static_cast<int>(comps_.size());
-      comps_.push_back({r, 0, x, x});
+      comps_.push_back({r, 0, ~std::uint64_t{0}, x, x});
     }
     Component& comp = comps_[static_cast<std::size_t>(c)];
     ++comp.voxels;
+    comp.min_key = std::min(comp.min_key, KeyOf(x));
     comp.lo = comp.lo.cwiseMin(x);
     comp.hi = comp.hi.cwiseMax(x);
   }
@@ -185,6 +189,11 @@ void FrameOut::Run(const std::vector<Eigen::Vector3f>& p_W, const std::vector<st
   }
   comps_.resize(kept);
   if (kept == 0) return;
+  // The labels must not depend on the order the points come in (a driver's, a scan pattern's):
+  // the components in the order of their voxels, and below each one's candidates in the order
+  // of theirs and of their coordinates. The seed of each cluster's RANSAC, a point's component
+  // where boxes overlap, the RANSAC's samples and the tie between equal parts then follow.
+  std::sort(comps_.begin(), comps_.end(), [](const Component& a, const Component& b) { return a.min_key < b.min_key; });
   // 3. Every frame point inside a component's box grown by one voxel is a candidate.
   if (candidates_.size() < kept) candidates_.resize(kept);
   for (std::size_t c = 0; c < kept; ++c) candidates_[c].clear();
@@ -199,12 +208,29 @@ void FrameOut::Run(const std::vector<Eigen::Vector3f>& p_W, const std::vector<st
     }
   }
   for (std::size_t c = 0; c < kept; ++c) {
+    std::vector<int>& cand = candidates_[c];
+    cand_keys_.resize(cand.size());
+    for (std::size_t k = 0; k < cand.size(); ++k) {
+      const auto i = static_cast<std::size_t>(cand[k]);
+      const Eigen::Vector3f& p = p_W[i];
+      cand_keys_[k] = {KeyOf(vox_of_[i]), std::bit_cast<std::uint32_t>(p.x()), std::bit_cast<std::uint32_t>(p.y()),
+                       std::bit_cast<std::uint32_t>(p.z()), cand[k]};
+    }
+    std::sort(cand_keys_.begin(), cand_keys_.end(), [](const CandidateKey& a, const CandidateKey& b) {
+      return std::tie(a.voxel, a.x, a.y, a.z, a.index) < std::tie(b.voxel, b.x, b.y, b.z, b.index);
+    });
+    for (std::size_t k = 0; k < cand.size(); ++k) cand[k] = cand_keys_[k].index;
     ProcessCluster(comps_[c], candidates_[c], p_W, seen_static, point_out, event_generation,
                    Mix((std::uint64_t{serial} << 20) ^ c), labels_out, label_generation, stats);
   }
 }
 
-bool FrameOut::FitGround(const std::vector<Eigen::Vector3f>& p_W, std::uint64_t seed, Eigen::Vector4f& plane) {
+bool FrameOut::FitGround(const std::vector<Eigen::Vector3f>& p_W, std::uint64_t seed, const Component& comp,
+                         Eigen::Vector4f& plane) {
+  // With ground_under_events, the plane's height under the center of the event points' box may
+  // exceed their lowest point by ground_dist_m at most: the ground is under the object.
+  const Eigen::Vector3f mid = 0.5F * (comp.lo_m + comp.hi_m);
+  const float top = comp.lo_m.z() + static_cast<float>(o_.ground_dist_m);
   const std::size_t g = ground_.size();
   if (g < 3) return false;
   const std::size_t stride = std::max<std::size_t>(1, g / 256);
@@ -223,6 +249,8 @@ bool FrameOut::FitGround(const std::vector<Eigen::Vector3f>& p_W, std::uint64_t 
     const Eigen::Vector3f u = nrm / len;
     if (std::fabs(u.z()) < cos_tilt_) continue;
     const float off = -u.dot(a);
+    // Its height z at the box center: u.x mx + u.y my + u.z z + off = 0 (|u.z| >= cos_tilt_ > 0).
+    if (o_.ground_under_events && -(u.x() * mid.x() + u.y() * mid.y() + off) / u.z() > top) continue;
     int inliers = 0;
     for (std::size_t k = 0; k < g; k += stride) {
       inliers += std::fabs(u.dot(p_W[static_cast<std::size_t>(ground_[k])]) + off) <= dist ? 1 : 0;
@@ -348,7 +376,7 @@ void FrameOut::ProcessCluster(const Component& comp, const std::vector<int>& can
     for (int k = lv_first_[v]; k < lv_first_[v] + lv_count_[v]; ++k) ground_.push_back(lv_points_[static_cast<std::size_t>(k)]);
   }
   Eigen::Vector4f plane = Eigen::Vector4f::Zero();
-  const bool has_plane = FitGround(p_W, seed, plane);
+  const bool has_plane = FitGround(p_W, seed, comp, plane);
   // Region growth into neighbouring non-ground voxels with more than 2 points, most of them not
   // seen static before.
   queue_.clear();

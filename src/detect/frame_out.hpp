@@ -57,6 +57,7 @@ class FrameOut {
   struct Component {
     int root = 0;
     int voxels = 0;
+    std::uint64_t min_key = ~std::uint64_t{0};  // its least voxel key: the components' order
     Eigen::Vector3i lo, hi;                  // voxel box
     Eigen::Vector3f lo_m = Eigen::Vector3f::Constant(1e30F), hi_m = Eigen::Vector3f::Constant(-1e30F);  // event points' box
   };
@@ -67,7 +68,8 @@ class FrameOut {
                       const std::vector<PointLabel>& point_out, const std::vector<std::uint8_t>& event_generation,
                       std::uint64_t seed, std::vector<PointLabel>& labels_out,
                       std::vector<std::uint8_t>& label_generation, DetectorStats& stats);
-  bool FitGround(const std::vector<Eigen::Vector3f>& p_W, std::uint64_t seed, Eigen::Vector4f& plane);
+  bool FitGround(const std::vector<Eigen::Vector3f>& p_W, std::uint64_t seed, const Component& comp,
+                 Eigen::Vector4f& plane);
   bool GroundLike(int voxel, const std::vector<Eigen::Vector3f>& p_W, bool has_plane,
                   const Eigen::Vector4f& plane) const;
 
@@ -85,6 +87,13 @@ class FrameOut {
   std::vector<Component> comps_;
   std::vector<Eigen::Vector3i> vox_of_;  // voxel of every valid point
   std::vector<std::vector<int>> candidates_;
+  // A candidate's sort key: its voxel, then its coordinates' bits (then its index, for equal points).
+  struct CandidateKey {
+    std::uint64_t voxel;
+    std::uint32_t x, y, z;
+    int index;
+  };
+  std::vector<CandidateKey> cand_keys_;
   // One cluster's local voxels.
   VoxelHash local_;
   std::vector<Eigen::Vector3i> lv_coord_;

@@ -113,6 +113,13 @@ Primitive Cylinder(int id, const Eigen::Vector3d& foot, double radius_m, double 
   return p;
 }
 
+// p swinging about its place: p0 + amp sin(omega t).
+Primitive Swinging(Primitive p, const Eigen::Vector3d& amp_W, double omega_rad_s) {
+  p.amp_W = amp_W;
+  p.omega_rad_s = omega_rad_s;
+  return p;
+}
+
 constexpr double kEps = 1e-9;
 
 // Plain vectors for the ray caster's inner loop (it must stay cheap in the unoptimized
@@ -636,15 +643,15 @@ TEST(DetectorTest1, ABoxFaceComingOutOfTheBlindZoneStaysStatic) {
   EXPECT_EQ(face.test[1], 0) << "no image votes on a point in its blind zone";
 }
 
-// Runs a detector with options `o` over `scene` from a sensor standing at (0, 0, 1) and counts
+// Runs a detector with options `o` over `scene` from a sensor standing at sensor_p_W and counts
 // the ball (primitive 2) in the frames where ball_counted(t) holds and primitive 3 in the
 // frames from other_from_s on.
 Counts CountBallAndObject(const DetectorOptions& o, const Scene& scene, const Sensor& sensor, double rate_hz,
                           int frames, std::uint32_t seed, const std::function<bool(double)>& ball_counted,
-                          double other_from_s, Counts& other) {
+                          double other_from_s, Counts& other, const Eigen::Vector3d& sensor_p_W = {0.0, 0.0, 1.0}) {
   MovingPointDetector det(o);
   Counts ball;
-  RunSequence(det, scene, sensor, rate_hz, frames, StaticPose({0.0, 0.0, 1.0}), seed,
+  RunSequence(det, scene, sensor, rate_hz, frames, StaticPose(sensor_p_W), seed,
               [&](int, double t, const Frame& f, const FrameLabels& labels) {
                 const bool count_ball = ball_counted(t);
                 const bool count_other = t >= other_from_s;
@@ -762,6 +769,38 @@ TEST(DetectorFrameOut, APillarBeforeTheBallStaysStatic) {
   EXPECT_LT(pillar.FrameRate(), 2e-3);
 }
 
+// A ball beside a box whose top is above the ball's center, seen from above: the frame-out box
+// of the ball (grown by a voxel) holds a strip of the box top but not the floor, so the plane
+// with the most inliers among its non-event points is the box top, through the ball.
+Counts BallBesideABoxTop(bool ground_under_events, Counts& box) {
+  // The camera 2 m up; the ball (radius 0.4 m, center 1 m up) swings along x, 3-5 m ahead, at
+  // y = 0; the box (top 1.2 m up) runs along x from y = 0.5 m; a wall 8 m ahead.
+  Scene scene;
+  scene.objects.push_back(Box(1, {8.25, 0.0, 1.5}, {0.25, 8.0, 1.5}));
+  scene.objects.push_back(Box(3, {4.5, 1.0, 0.6}, {2.5, 0.5, 0.6}));
+  scene.objects.push_back(Swinging(Sphere(2, {4.0, 0.0, 1.0}, 0.4), {1.0, 0.0, 0.0}, 2.0));
+  DetectorOptions o = DetectorOptions::Preset("depth_camera");
+  o.ground_under_events = ground_under_events;
+  return CountBallAndObject(o, scene, Camera(), 30.0, 75, 27, [](double t) { return t >= 1.0; }, 1.0, box,
+                            {0.0, 0.0, 2.0});
+}
+
+TEST(DetectorFrameOut, TheGroundUnderABallIsNotTheBoxTopBesideIt) {
+  if (kSlowBuild) GTEST_SKIP() << kOptimizedOnly;
+  Counts box, box_off;
+  const Counts ball = BallBesideABoxTop(true, box);
+  const Counts ball_off = BallBesideABoxTop(false, box_off);
+  SCOPED_TRACE(Report("ground under the events: ball " + Describe(ball) + "; box " + Describe(box) +
+                      " | any plane: ball " + Describe(ball_off) + "; box " + Describe(box_off)));
+  ASSERT_GT(ball.points, 2000);
+  // Measured: 0.88 of the ball's points against 0.62 (below its point-out labels: the plane took
+  // events too).
+  EXPECT_GT(ball.FrameRate(), 0.8);
+  EXPECT_GT(ball.frame_dyn, ball_off.frame_dyn + ball.points / 8) << "the box top's plane took the ball's middle";
+  EXPECT_LT(ball_off.frame_dyn, ball_off.point_dyn);
+  EXPECT_LT(box.FrameRate(), 0.01);
+}
+
 // A ball revealed by parallax from behind a box the camera flies past: in every older image the
 // box stood in front of its first pixels, so no test can fire there and its first points are
 // stored static; as it moves on, those points were the static neighbours that made its next
@@ -804,8 +843,11 @@ TEST(DetectorPersistence, ABallRevealedBehindABoxIsNotItsOwnBackground) {
   ASSERT_GT(ball.points, 20000);
   EXPECT_GT(ball.FrameRate(), 0.9);
   EXPECT_GT(ball_alone.FrameRate(), 0.9);
-  // Without persistence the ball's own first points hide much of it.
-  EXPECT_LT(ball_off.FrameRate(), ball_alone.FrameRate() - 0.1);
+  // Without persistence the ball's own first points hide much of it from the tests (measured:
+  // 0.80 against 0.90 of its points), and the frame-out's boxes fill less of it (0.91 against
+  // 0.98).
+  EXPECT_LT(ball_off.PointRate(), ball_alone.PointRate() - 0.08);
+  EXPECT_LT(ball_off.FrameRate(), ball_alone.FrameRate() - 0.05);
   EXPECT_LT(rest.FrameRate(), 2e-3);
   EXPECT_LT(rest_alone.FrameRate(), 2e-3);
 }
@@ -820,10 +862,7 @@ TEST(DetectorPersistence, ABallRevealedBehindABoxIsNotItsOwnBackground) {
 Counts BallRecedingFromTheCamera(int carry_generations, double from_s, double to_s, Counts& rest) {
   Scene scene;
   scene.objects.push_back(Box(1, {7.25, 0.0, 1.5}, {0.25, 8.0, 1.5}));
-  Primitive ball = Sphere(2, {3.0, 0.3, 1.0}, 0.4);
-  ball.amp_W = {-2.0, 0.0, 0.0};
-  ball.omega_rad_s = 2.0;
-  scene.objects.push_back(ball);
+  scene.objects.push_back(Swinging(Sphere(2, {3.0, 0.3, 1.0}, 0.4), {-2.0, 0.0, 0.0}, 2.0));
   DetectorOptions o = DetectorOptions::Preset("depth_camera");
   o.carry_generations = carry_generations;
   MovingPointDetector det(o);
@@ -1239,24 +1278,24 @@ TEST(DetectorSeam, BallCrossingAzimuthPiIsFoundLikeOneCrossingAzimuthZero) {
 
 // A ball moving radially towards and away from a static LiDAR in the walled room, along
 // azimuth az of the sensor; counts over t >= 1 s. The scene is symmetric under quarter turns,
-// and so are the sensor's rays (0.75 degree columns, their first at -90 degrees, away from the
-// images' seam, as the frame-out's RANSAC samples the points by their input order), the
-// depth images' 420 columns, and the sensor's timing (no sweep: every point at the frame's
-// stamp) and noise (none): the ball at az = pi, its points on both sides of the seam, then
-// meets every pixel and range that it meets at az = 0, turned by 210 columns.
+// and so are the sensor's rays (0.75 degree columns), the depth images' 420 columns, and the
+// sensor's timing (no sweep: every point at the frame's stamp) and noise (none): the ball at
+// az = pi, its points on both sides of the seam, then meets every pixel and range that it meets
+// at az = 0, turned by 210 columns. (Its points come first and last in the frame there, which
+// changes no label either: DetectorOrder below.)
 Counts RadialBall(double az, Counts& rest) {
   const Eigen::Vector3d u(std::cos(az), std::sin(az), 0.0);
   Scene scene = StaticRoomAround();
   scene.objects.resize(4);  // the walls only
-  Primitive ball = Sphere(20, Eigen::Vector3d(0.0, 0.0, 1.0) + 3.0 * u, 0.4);
-  ball.amp_W = -2.0 * u;  // 1-5 m from the sensor
-  ball.omega_rad_s = 2.0;
-  scene.objects.push_back(ball);
+  // 1-5 m from the sensor.
+  scene.objects.push_back(Swinging(Sphere(20, Eigen::Vector3d(0.0, 0.0, 1.0) + 3.0 * u, 0.4), -2.0 * u, 2.0));
   DetectorOptions o = LidarOptions();
   o.hor_res_rad = 2.0 * std::numbers::pi / 420.0;
+  // The frame-out's RANSAC samples in the order of the world's voxels, which a turn of the scene
+  // changes; held under the events, its plane does not (the mid360 preset lets it be any plane).
+  o.ground_under_events = true;
   MovingPointDetector det(o);
   Sensor sensor = Lidar();
-  sensor.dirs_S = GridDirections(-90.0, 270.0, 0.75, -15.0, 15.0, 0.75);
   sensor.sweep_s = 0.0;
   sensor.noise_a_m = 0.0;
   Counts c;
@@ -1282,8 +1321,10 @@ TEST(DetectorSeam, ABallMovingAlongAzimuthPiIsLabelledAsAlongAzimuthZero) {
   ASSERT_GT(ahead.points, 5000);
   EXPECT_GT(ahead.FrameRate(), 0.5);
   for (int k = 2; k <= 4; ++k) EXPECT_GT(ahead.test[k], 100) << "test " << k;
-  // Equal up to rounding (the rays' directions are computed per angle): within 0.2 % of the points.
-  const double tol = 0.002 * static_cast<double>(ahead.points);
+  // Equal up to rounding: the rays' directions are computed per angle, and a pixel's list is in
+  // the order of its points' ranges, which rounding can swap where two are nearly equal. Within
+  // 1 % of the points (a wrong wrap cost 13 % of the ball's point-out labels).
+  const double tol = 0.01 * static_cast<double>(ahead.points);
   for (const Counts* c : {&behind, &side}) {
     EXPECT_EQ(c->points, ahead.points);
     EXPECT_NEAR(c->point_dyn, ahead.point_dyn, tol);
@@ -1399,8 +1440,7 @@ TEST(DetectorOrder, TheTestsDoNotDependOnTheOrderOfThePoints) {
   // (a scanning LiDAR) and in their own order when they mostly do (a camera's raster). The
   // reference camera frames, fed in raster order (their own order is kept) and shuffled (they
   // are sorted), must get the same test labels point for point: both visits, and the way back
-  // from each to the input's indices, agree. (The images keep each pixel's points in input
-  // order, which could decide a tie between equally long chain links; none does here.)
+  // from each to the input's indices, agree.
   const Recorded& ref = CrossingBallReference();
   MovingPointDetector det(DetectorOptions::Preset("depth_camera"));
   const Pose T_WS = Pose::FromXyzRpy({0.0, 0.0, 1.0}, 0.0, 0.0, 0.0);
@@ -1482,6 +1522,68 @@ TEST(DetectorPacked, PackedImagesLabelAsTheListsDoWithTheMid360PresetAcrossTheSe
   const PoseAt pose_at = [](double t) { return Pose::FromXyzRpy({0.5 * t, 0.3 * t, 1.0}, 0.0, 0.0, 0.3 * t); };
   const std::array<long, 5> fired = ExpectPackedLikeLists(LidarOptions(), scene, Lidar(1.0), 10.0, 30, pose_at, true);
   EXPECT_GT(fired[1], 50) << "test 1 fired: the comparison is not between two empty sets";
+}
+
+// The labels do not depend on the order a frame's points come in: one detector gets each frame
+// as cast, another the same points in a random order, and its labels, put back in the cast
+// order, must be the first's. Returns the points each test fired on and the frame-out's.
+std::array<long, 6> ExpectOrderFree(const DetectorOptions& o, const Scene& scene, const Sensor& sensor, double rate_hz,
+                                    int frames, const PoseAt& pose_at) {
+  MovingPointDetector cast(o);
+  MovingPointDetector shuffled(o);
+  std::mt19937 rng(9);
+  FrameLabels la, lb, back;
+  std::array<long, 6> fired{};
+  for (int k = 0; k < frames; ++k) {
+    const double t = k / rate_hz;
+    const Frame f = Cast(scene, sensor, t, pose_at, &rng);
+    std::vector<std::size_t> order(f.points.size());
+    std::iota(order.begin(), order.end(), std::size_t{0});
+    std::shuffle(order.begin(), order.end(), rng);
+    std::vector<Point> points(f.points.size());
+    for (std::size_t j = 0; j < order.size(); ++j) points[j] = f.points[order[j]];
+    EXPECT_TRUE(cast.Detect(t, pose_at(t), f.points, la).ok());
+    EXPECT_TRUE(shuffled.Detect(t, pose_at(t), points, lb).ok());
+    back = lb;
+    for (std::size_t j = 0; j < order.size(); ++j) {
+      back.point_out[order[j]] = lb.point_out[j];
+      back.frame_out[order[j]] = lb.frame_out[j];
+      back.test[order[j]] = lb.test[j];
+    }
+    SCOPED_TRACE("frame " + std::to_string(k));
+    ExpectSameLabels(la, back);
+    for (const std::uint8_t test : la.test) ++fired[test];
+    fired[5] += Dynamic(la);
+  }
+  return fired;
+}
+
+TEST(DetectorOrder, LabelsDoNotDependOnThePointOrderWithTheMid360Preset) {
+  // A walker and a ball on the ground, a trunk, a wall: the frame-out fits the ground under them
+  // (its RANSAC samples the points by index) and fills their boxes.
+  Scene scene;
+  scene.objects.push_back(Box(1, {12.25, 0.0, 1.5}, {0.25, 12.0, 1.5}));
+  scene.objects.push_back(Cylinder(3, {5.0, 1.0, 0.0}, 0.15, 3.0));
+  scene.objects.push_back(Cylinder(2, {4.0, -3.0, 0.0}, 0.25, 1.7, {0.0, 1.5, 0.0}));
+  scene.objects.push_back(Sphere(4, {-5.0, -2.0, 0.4}, 0.4, {0.5, 2.0, 0.0}));
+  const PoseAt pose_at = [](double t) { return Pose::FromXyzRpy({0.5 * t, 0.3 * t, 1.0}, 0.0, 0.0, 0.3 * t); };
+  const std::array<long, 6> fired = ExpectOrderFree(LidarOptions(), scene, Lidar(1.0), 10.0, 30, pose_at);
+  EXPECT_GT(fired[1], 50) << "test 1 fired: the comparison is not between two empty sets";
+  EXPECT_GT(fired[5], 500) << "the frame-out found the objects";
+}
+
+TEST(DetectorOrder, LabelsDoNotDependOnThePointOrderWithTheCameraPreset) {
+  Scene scene = CrossingBall();
+  scene.objects.push_back(Cylinder(3, {5.0, 2.0, 0.0}, 0.25, 1.7, {-0.5, -1.0, 0.0}));
+  const PoseAt pose_at = [](double t) {
+    return Pose::FromXyzRpy({0.8 * t, 0.0, 1.0}, 0.0, 0.0, 0.25 * std::sin(2.0 * t));
+  };
+  // The camera preset's persistence: a point inherits its surface's first-seen time from a
+  // static point of its pixel's list.
+  const std::array<long, 6> fired =
+      ExpectOrderFree(DetectorOptions::Preset("depth_camera"), scene, Camera(80), 30.0, 45, pose_at);
+  EXPECT_GT(fired[1], 200) << "test 1 fired: the comparison is not between two empty sets";
+  EXPECT_GT(fired[5], 500) << "the frame-out found the objects";
 }
 
 TEST(DetectorInput, RefusedStampsAndPosesLeaveTheStateUnchanged) {

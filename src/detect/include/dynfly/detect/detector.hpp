@@ -11,8 +11,9 @@
 //   column = floor((azimuth - az_min) / hor_res), row = floor((elevation - el_min) / ver_res),
 // the image sized from the configured field of view and resolutions. With a full 360 degree
 // azimuth range the columns wrap (the +-pi seam is an ordinary neighbour boundary). Per pixel:
-// a linked list of at most `max_pixel_points` points and the min and max range over all its
-// points and over its static points. A frame enters the images only `buffer_delay_s` after
+// a linked list of at most `max_pixel_points` points (a frame's in order of range: no label
+// depends on the order of a frame's points) and the min and max range over all its points and
+// over its static points. A frame enters the images only `buffer_delay_s` after
 // its stamp, carrying its final (frame-out) labels, so a point is never tested against its own
 // frame and the static map holds only what the detector finally kept static.
 //
@@ -57,12 +58,13 @@
 // least three long in the third), are dropped. Each component takes every frame point inside
 // its bounding box; a ground plane is fitted (RANSAC, deterministic) to the points of the
 // box's non-event voxels (normal within ground_max_tilt_deg of up, inliers within
-// ground_dist_m); the component grows (if grow) into neighbouring voxels of the box grown by
-// one voxel that hold more than 2 points, are not ground-like and do not have most of their
-// points seen static; points within ground_dist_m of the plane, and non-event points seen
-// static (their pixel in the newest depth image holds a static point within
-// seen_static_tol_m of their range), return to static; only the largest connected part is
-// kept; it is dropped unless event points / its points >= trust_ratio.
+// ground_dist_m; with ground_under_events, passing at most ground_dist_m above the lowest event
+// point under the center of the event points' box); the component grows (if grow) into
+// neighbouring voxels of the box grown by one voxel that hold more than 2 points, are not
+// ground-like and do not have most of their points seen static; points within ground_dist_m
+// of the plane, and non-event points seen static (their pixel in the newest depth image holds
+// a static point within seen_static_tol_m of their range), return to static; only the largest
+// connected part is kept; it is dropped unless event points / its points >= trust_ratio.
 //
 // Cost per frame of n points: O(n * max_depth_images) projections and O(1) pixel reads for
 // the tests (windowed searches only for the few candidates that pass the cheap checks),
@@ -208,6 +210,10 @@ struct DetectorOptions {
   double ground_dist_m = 0.1;          // spec 20: plane inlier distance
   double ground_max_tilt_deg = 30.0;   // spec 20: ground normal within this of world up
   int ground_ransac_iterations = 40;   // our choice
+  // The plane passes at most ground_dist_m above the lowest event point, under the center of the
+  // event points' box: the ground an object stands on, not a box top or face beside it at its
+  // height, whose points near the plane would return to static (ours, docs/detect.md).
+  bool ground_under_events = true;
   double trust_ratio = 0.1;            // spec 20: 0.1 for Mid-360 (0.3 elsewhere)
 
   // A preset per simulated sensor: "mid360" (the defaults), "depth_camera", "spinning_lidar".
@@ -305,6 +311,8 @@ struct DetectorOptions {
     v("ground_dist_m", s.ground_dist_m, "m", "frame-out: ground plane inlier distance");
     v("ground_max_tilt_deg", s.ground_max_tilt_deg, "deg", "frame-out: ground normal within this of up");
     v("ground_ransac_iterations", s.ground_ransac_iterations, "-", "frame-out: plane hypotheses per cluster");
+    v("ground_under_events", s.ground_under_events, "-",
+      "frame-out: the ground plane passes no higher than ground_dist_m above the lowest event point");
     v("trust_ratio", s.trust_ratio, "-", "frame-out: a cluster needs this fraction of event points");
   }
 };
