@@ -1057,7 +1057,9 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
             static_cast<std::int32_t>(j);
       }
     }
-    const auto before = [&](std::int32_t x, std::int32_t y) {  // by range, then position, then index
+    // By range, then position, then index: only points at the very same place keep their input
+    // order.
+    const auto before = [&](std::int32_t x, std::int32_t y) {
       const float rx = m.proj_range[static_cast<std::size_t>(x)];
       const float ry = m.proj_range[static_cast<std::size_t>(y)];
       if (rx != ry) return rx < ry;
@@ -1068,16 +1070,22 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
       };
       return key(x) < key(y);
     };
-    // Each pixel's run of a few points, by insertion.
+    // Each pixel's run: a few points, by insertion; a long one (many points in one pixel) by
+    // std::sort.
     std::int32_t* ord = m.order.data();
     for (std::size_t a = 0; a < m.order.size();) {
       const std::int32_t px = m.proj_pixel[static_cast<std::size_t>(ord[a])];
       std::size_t b = a + 1;
-      for (; b < m.order.size() && m.proj_pixel[static_cast<std::size_t>(ord[b])] == px; ++b) {
-        const std::int32_t v = ord[b];
-        std::size_t k = b;
-        for (; k > a && before(v, ord[k - 1]); --k) ord[k] = ord[k - 1];
-        ord[k] = v;
+      while (b < m.order.size() && m.proj_pixel[static_cast<std::size_t>(ord[b])] == px) ++b;
+      if (b - a > 16) {
+        std::sort(ord + a, ord + b, before);
+      } else {
+        for (std::size_t i = a + 1; i < b; ++i) {
+          const std::int32_t v = ord[i];
+          std::size_t k = i;
+          for (; k > a && before(v, ord[k - 1]); --k) ord[k] = ord[k - 1];
+          ord[k] = v;
+        }
       }
       a = b;
     }
@@ -1207,7 +1215,7 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
   // LiDAR's points come in no spatial order, and the tests' cost is mostly cache misses. The
   // compacted points are permuted into that order, so that the tests read their own data in
   // sequence too; m.slot keeps each one's place in input order, where the frame's record holds
-  // it (so each pixel's list stays in input order: step 1 sorts the record stably by pixel).
+  // it (step 1 then sorts the record by pixel, and within a pixel by range).
   // Points that mostly come in that order already (a depth camera's raster) keep theirs: sorting
   // them cost more than it saved. Each point's outcome depends only on the images, so the order
   // changes no label.

@@ -1310,8 +1310,9 @@ Counts RadialBall(double az, Counts& rest) {
 }
 
 TEST(DetectorSeam, ABallMovingAlongAzimuthPiIsLabelledAsAlongAzimuthZero) {
-  // Every test's windows and test 4's flags wrap at the seam: a ball there must get the labels
-  // it gets anywhere else, test by test (tests 2-4 fire on it too, as it moves along the beam).
+  // Every test's windows wrap at the seam: a ball there must get the labels it gets anywhere
+  // else, test by test (tests 2-4 fire on it too, as it moves along the beam). A fault confined
+  // to the two seam columns could hide within the tolerance; a wrong wrap cost 13 %.
   Counts rest_ahead, rest_behind, rest_side;
   const Counts ahead = RadialBall(0.0, rest_ahead);
   const Counts behind = RadialBall(std::numbers::pi, rest_behind);
@@ -1567,7 +1568,8 @@ TEST(DetectorOrder, LabelsDoNotDependOnThePointOrderWithTheMid360Preset) {
   scene.objects.push_back(Cylinder(2, {4.0, -3.0, 0.0}, 0.25, 1.7, {0.0, 1.5, 0.0}));
   scene.objects.push_back(Sphere(4, {-5.0, -2.0, 0.4}, 0.4, {0.5, 2.0, 0.0}));
   const PoseAt pose_at = [](double t) { return Pose::FromXyzRpy({0.5 * t, 0.3 * t, 1.0}, 0.0, 0.0, 0.3 * t); };
-  const std::array<long, 6> fired = ExpectOrderFree(LidarOptions(), scene, Lidar(1.0), 10.0, 30, pose_at);
+  // 0.5 degree rays: 3-4 points of a frame in a pixel, whose order the image's list keeps.
+  const std::array<long, 6> fired = ExpectOrderFree(LidarOptions(), scene, Lidar(0.5), 10.0, 30, pose_at);
   EXPECT_GT(fired[1], 50) << "test 1 fired: the comparison is not between two empty sets";
   EXPECT_GT(fired[5], 500) << "the frame-out found the objects";
 }
@@ -1579,9 +1581,10 @@ TEST(DetectorOrder, LabelsDoNotDependOnThePointOrderWithTheCameraPreset) {
     return Pose::FromXyzRpy({0.8 * t, 0.0, 1.0}, 0.0, 0.0, 0.25 * std::sin(2.0 * t));
   };
   // The camera preset's persistence: a point inherits its surface's first-seen time from a
-  // static point of its pixel's list.
+  // static point of its pixel's list. The full camera: 4 points of a frame in a pixel, 12 of an
+  // image, as many as the preset keeps (max_pixel_points).
   const std::array<long, 6> fired =
-      ExpectOrderFree(DetectorOptions::Preset("depth_camera"), scene, Camera(80), 30.0, 45, pose_at);
+      ExpectOrderFree(DetectorOptions::Preset("depth_camera"), scene, Camera(), 30.0, 45, pose_at);
   EXPECT_GT(fired[1], 200) << "test 1 fired: the comparison is not between two empty sets";
   EXPECT_GT(fired[5], 500) << "the frame-out found the objects";
 }

@@ -11,11 +11,11 @@
 //   column = floor((azimuth - az_min) / hor_res), row = floor((elevation - el_min) / ver_res),
 // the image sized from the configured field of view and resolutions. With a full 360 degree
 // azimuth range the columns wrap (the +-pi seam is an ordinary neighbour boundary). Per pixel:
-// a linked list of at most `max_pixel_points` points (a frame's in order of range: no label
-// depends on the order of a frame's points) and the min and max range over all its points and
-// over its static points. A frame enters the images only `buffer_delay_s` after
-// its stamp, carrying its final (frame-out) labels, so a point is never tested against its own
-// frame and the static map holds only what the detector finally kept static.
+// a linked list of at most `max_pixel_points` points (a frame's in order of range, so that no
+// label depends on the order of a frame's points, but for points at the very same place) and the min and max range over
+// all its points and over its static points. A frame enters the images only `buffer_delay_s` after its stamp, carrying
+// its final (frame-out) labels, so a point is never tested against its own frame and the static map holds only what the
+// detector finally kept static.
 //
 // Tests, per point p at range d (in each image's viewpoint):
 //  1. Occlusion of static background (motion across the beam). For each image, newest
@@ -58,8 +58,8 @@
 // least three long in the third), are dropped. Each component takes every frame point inside
 // its bounding box; a ground plane is fitted (RANSAC, deterministic) to the points of the
 // box's non-event voxels (normal within ground_max_tilt_deg of up, inliers within
-// ground_dist_m; with ground_under_events, passing at most ground_dist_m above the lowest event
-// point under the center of the event points' box); the component grows (if grow) into
+// ground_dist_m; with ground_under_events, the RANSAC hypotheses pass at most ground_dist_m
+// above the lowest event point under the center of the event points' box); the component grows (if grow) into
 // neighbouring voxels of the box grown by one voxel that hold more than 2 points, are not
 // ground-like and do not have most of their points seen static; points within ground_dist_m
 // of the plane, and non-event points seen static (their pixel in the newest depth image holds
@@ -68,10 +68,10 @@
 //
 // Cost per frame of n points: O(n * max_depth_images) projections and O(1) pixel reads for
 // the tests (windowed searches only for the few candidates that pass the cheap checks),
-// O(n + pixels) insertion, O(points + pixels) per image when it closes (its packing),
-// O(n * clusters) frame-out. Memory: max_depth_images * (pixels * 25 bytes +
-// max_points_per_image * 32 bytes) fixed at construction, plus each image's packed arrays
-// (allocated at its first closing) and the buffered frames (docs/detect.md, "Memory").
+// O(n + pixels) insertion (a pixel's few points of a frame sorted by range), O(points + pixels) per image when it
+// closes (its packing), O(n * clusters) frame-out. Memory: max_depth_images * (pixels * 25 bytes + max_points_per_image
+// * 32 bytes) fixed at construction, plus each image's packed arrays (allocated at its first closing) and the buffered
+// frames (docs/detect.md, "Memory").
 #pragma once
 
 #include <cstdint>
@@ -210,13 +210,15 @@ struct DetectorOptions {
   double ground_dist_m = 0.1;          // spec 20: plane inlier distance
   double ground_max_tilt_deg = 30.0;   // spec 20: ground normal within this of world up
   int ground_ransac_iterations = 40;   // our choice
-  // The plane passes at most ground_dist_m above the lowest event point, under the center of the
-  // event points' box: the ground an object stands on, not a box top or face beside it at its
-  // height, whose points near the plane would return to static (ours, docs/detect.md).
+  // The RANSAC's hypotheses pass at most ground_dist_m above the lowest event point, under the
+  // center of the event points' box: the ground an object stands on, not a box top or face
+  // beside it at its height, whose points near the plane would return to static (ours,
+  // docs/detect.md; the mid360 preset turns it off, measured in flight).
   bool ground_under_events = true;
   double trust_ratio = 0.1;            // spec 20: 0.1 for Mid-360 (0.3 elsewhere)
 
-  // A preset per simulated sensor: "mid360" (the defaults), "depth_camera", "spinning_lidar".
+  // A preset per simulated sensor: "mid360" (the defaults but for the fields it sets),
+  // "depth_camera", "spinning_lidar".
   // Throws dynfly::Error naming the preset if unknown.
   static DetectorOptions Preset(const std::string& name);
   static std::vector<std::string> PresetNames();
