@@ -2,13 +2,11 @@
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
-#include <bit>
 #include <cmath>
 #include <deque>
 #include <limits>
 #include <numbers>
 #include <numeric>
-#include <tuple>
 #include <utility>
 
 #include "dynfly/core/fast_math.hpp"
@@ -1064,9 +1062,7 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
       const float ry = m.proj_range[static_cast<std::size_t>(y)];
       if (rx != ry) return rx < ry;
       const auto key = [&](std::int32_t j) {
-        const Eigen::Vector3f& p = f.points[static_cast<std::size_t>(j)].p_W;
-        return std::make_tuple(std::bit_cast<std::uint32_t>(p.x()), std::bit_cast<std::uint32_t>(p.y()),
-                               std::bit_cast<std::uint32_t>(p.z()), j);
+        return std::make_pair(PositionBits(f.points[static_cast<std::size_t>(j)].p_W), j);
       };
       return key(x) < key(y);
     };
@@ -1269,9 +1265,6 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
     const std::int32_t pixel = m.proj_pixel[u];
     const float range = m.proj_range[u];
     if (pixel < 0 || m.geo.InBlindZone(pixel, range)) return 0;
-    if (img.packed && img.background_free == free_space) {
-      return OcclusionOf(img.background[static_cast<std::size_t>(pixel)], range, m.occlusion_params);
-    }
     return OccludesStatic(m.geo, img, m.geo.PixelAt(pixel, range), options_, m.occlusion_params, free_space);
   };
   // Against every closed image but the oldest, image by image. The loop below reaches the
@@ -1360,7 +1353,7 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
     }
     std::uint8_t generation = fired != 0 ? 0 : kNoGeneration;
     if (fired == 0 && options_.carry_generations > 0 && newest_px.ok &&
-        views[0].img->carry_near[static_cast<std::size_t>(newest_px.row * m.geo.width + newest_px.col)] != 0) {
+        views[0].img->carry_near[static_cast<std::size_t>(m.proj_pixel[j])] != 0) {
       std::uint8_t g = CarryGeneration(m.geo, *views[0].img, newest_px, t_p, options_);
       // Not on a surface the newest image holds static, nor one an older image holds static
       // and persistent (a box the object's frame-out box took).

@@ -2,7 +2,6 @@
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
-#include <bit>
 #include <cmath>
 #include <numbers>
 #include <tuple>
@@ -212,12 +211,10 @@ void FrameOut::Run(const std::vector<Eigen::Vector3f>& p_W, const std::vector<st
     cand_keys_.resize(cand.size());
     for (std::size_t k = 0; k < cand.size(); ++k) {
       const auto i = static_cast<std::size_t>(cand[k]);
-      const Eigen::Vector3f& p = p_W[i];
-      cand_keys_[k] = {KeyOf(vox_of_[i]), std::bit_cast<std::uint32_t>(p.x()), std::bit_cast<std::uint32_t>(p.y()),
-                       std::bit_cast<std::uint32_t>(p.z()), cand[k]};
+      cand_keys_[k] = {KeyOf(vox_of_[i]), PositionBits(p_W[i]), cand[k]};
     }
     std::sort(cand_keys_.begin(), cand_keys_.end(), [](const CandidateKey& a, const CandidateKey& b) {
-      return std::tie(a.voxel, a.x, a.y, a.z, a.index) < std::tie(b.voxel, b.x, b.y, b.z, b.index);
+      return std::tie(a.voxel, a.position, a.index) < std::tie(b.voxel, b.position, b.index);
     });
     for (std::size_t k = 0; k < cand.size(); ++k) cand[k] = cand_keys_[k].index;
     ProcessCluster(comps_[c], candidates_[c], p_W, seen_static, point_out, event_generation,

@@ -2,6 +2,8 @@
 // objects. Internal to dynfly::detect.
 #pragma once
 
+#include <array>
+#include <bit>
 #include <cstdint>
 #include <functional>
 #include <vector>
@@ -37,6 +39,13 @@ inline std::uint64_t PackVoxel(int x, int y, int z) {
   constexpr int kOff = 1 << 20;
   return (static_cast<std::uint64_t>(x + kOff) << 42) | (static_cast<std::uint64_t>(y + kOff) << 21) |
          static_cast<std::uint64_t>(z + kOff);
+}
+
+// A point's coordinates as bits: compared, a total order of positions that no input order
+// changes (the detector's and the frame-out's canonical orders).
+inline std::array<std::uint32_t, 3> PositionBits(const Eigen::Vector3f& p) {
+  return {std::bit_cast<std::uint32_t>(p.x()), std::bit_cast<std::uint32_t>(p.y()),
+          std::bit_cast<std::uint32_t>(p.z())};
 }
 
 class FrameOut {
@@ -90,7 +99,7 @@ class FrameOut {
   // A candidate's sort key: its voxel, then its coordinates' bits (then its index, for equal points).
   struct CandidateKey {
     std::uint64_t voxel;
-    std::uint32_t x, y, z;
+    std::array<std::uint32_t, 3> position;  // PositionBits
     int index;
   };
   std::vector<CandidateKey> cand_keys_;

@@ -12,10 +12,11 @@
 // the image sized from the configured field of view and resolutions. With a full 360 degree
 // azimuth range the columns wrap (the +-pi seam is an ordinary neighbour boundary). Per pixel:
 // a linked list of at most `max_pixel_points` points (a frame's in order of range, so that no
-// label depends on the order of a frame's points, but for points at the very same place) and the min and max range over
-// all its points and over its static points. A frame enters the images only `buffer_delay_s` after its stamp, carrying
-// its final (frame-out) labels, so a point is never tested against its own frame and the static map holds only what the
-// detector finally kept static.
+// label depends on the order of a frame's points, but for points at the very same place) and
+// the min and max range over all its points and over its static points. A frame enters the
+// images only `buffer_delay_s` after its stamp, carrying its final (frame-out) labels, so a
+// point is never tested against its own frame and the static map holds only what the detector
+// finally kept static.
 //
 // Tests, per point p at range d (in each image's viewpoint):
 //  1. Occlusion of static background (motion across the beam). For each image, newest
@@ -59,19 +60,21 @@
 // its bounding box; a ground plane is fitted (RANSAC, deterministic) to the points of the
 // box's non-event voxels (normal within ground_max_tilt_deg of up, inliers within
 // ground_dist_m; with ground_under_events, the RANSAC hypotheses pass at most ground_dist_m
-// above the lowest event point under the center of the event points' box); the component grows (if grow) into
-// neighbouring voxels of the box grown by one voxel that hold more than 2 points, are not
-// ground-like and do not have most of their points seen static; points within ground_dist_m
-// of the plane, and non-event points seen static (their pixel in the newest depth image holds
-// a static point within seen_static_tol_m of their range), return to static; only the largest
-// connected part is kept; it is dropped unless event points / its points >= trust_ratio.
+// above the lowest event point under the center of the event points' box); the component
+// grows (if grow) into neighbouring voxels of the box grown by one voxel that hold more than 2
+// points, are not ground-like and do not have most of their points seen static; points
+// within ground_dist_m of the plane, and non-event points seen static (their pixel in the
+// newest depth image holds a static point within seen_static_tol_m of their range), return to
+// static; only the largest connected part is kept; it is dropped unless event points / its
+// points >= trust_ratio.
 //
 // Cost per frame of n points: O(n * max_depth_images) projections and O(1) pixel reads for
 // the tests (windowed searches only for the few candidates that pass the cheap checks),
-// O(n + pixels) insertion (a pixel's few points of a frame sorted by range), O(points + pixels) per image when it
-// closes (its packing), O(n * clusters) frame-out. Memory: max_depth_images * (pixels * 25 bytes + max_points_per_image
-// * 32 bytes) fixed at construction, plus each image's packed arrays (allocated at its first closing) and the buffered
-// frames (docs/detect.md, "Memory").
+// O(n + pixels) insertion (a pixel's few points of a frame sorted by range), O(points +
+// pixels) per image when it closes (its packing), O(n * clusters) frame-out. Memory:
+// max_depth_images * (pixels * 25 bytes + max_points_per_image * 32 bytes) fixed at
+// construction, plus each image's packed arrays (allocated at its first closing) and the
+// buffered frames (docs/detect.md, "Memory").
 #pragma once
 
 #include <cstdint>
