@@ -189,16 +189,17 @@ namespace {
 }  // namespace
 
 Status MapOptions::Validate() const {
-  Status s = check::First({check::InRange("resolution_m", resolution_m, 0.005, 10.0),
-                           check::Positive("slide_threshold_m", slide_threshold_m), check::Positive("ray_range_m", ray_range_m),
-                           check::InRange("p_hit", p_hit, 0.5001, 0.9999), check::InRange("p_miss", p_miss, 0.0001, 0.4999),
-                           check::InRange("p_free", p_free, 0.0001, 0.4999), check::InRange("p_occ", p_occ, 0.5001, 0.9999),
-                           check::InRange("ray_range_m", ray_range_m, 0.001, 1e4),
-                           check::InRange("p_min", p_min, 0.0001, 0.5), check::InRange("p_max", p_max, 0.5, 0.9999),
-                           check::NonNegative("inflation_radius_m", inflation_radius_m),
-                           check::NonNegative("speed_inflation_s", speed_inflation_s), check::NonNegative("horizon_s", horizon_s),
-                           check::NonNegative("unseen_trail_s", unseen_trail_s), check::NonNegative("unseen_after_s", unseen_after_s),
-                           check::Finite("window_size_m", window_size_m)});
+  Status s = check::First(
+      {check::InRange("resolution_m", resolution_m, 0.005, 10.0),
+       check::Positive("slide_threshold_m", slide_threshold_m), check::Positive("ray_range_m", ray_range_m),
+       check::InRange("p_hit", p_hit, 0.5001, 0.9999), check::InRange("p_miss", p_miss, 0.0001, 0.4999),
+       check::InRange("p_free", p_free, 0.0001, 0.4999), check::InRange("p_occ", p_occ, 0.5001, 0.9999),
+       check::InRange("ray_range_m", ray_range_m, 0.001, 1e4), check::InRange("p_min", p_min, 0.0001, 0.5),
+       check::InRange("p_max", p_max, 0.5, 0.9999), check::InRange("far_hit_range_m", far_hit_range_m, 0.0, 1e4),
+       check::NonNegative("inflation_radius_m", inflation_radius_m),
+       check::NonNegative("speed_inflation_s", speed_inflation_s), check::NonNegative("horizon_s", horizon_s),
+       check::NonNegative("unseen_trail_s", unseen_trail_s), check::NonNegative("unseen_after_s", unseen_after_s),
+       check::Finite("window_size_m", window_size_m)});
   if (!s.ok()) return s;
   if (!(window_size_m.array() >= 2.0 * resolution_m).all()) {
     return Status::Invalid("window_size_m must be at least 2 cells per axis, got " + FormatFieldValue(window_size_m));
@@ -281,7 +282,8 @@ std::size_t OccupancyMap::MemoryBytes() const {
   return log_odds_.capacity() * sizeof(float) + occupied_.capacity() + inflation_.capacity() * sizeof(std::uint16_t) +
          dynamic_.capacity() + (touched_bits_.capacity() + hit_bits_.capacity()) * sizeof(std::uint32_t) +
          (end_bits_.capacity() + end_cut_bits_.capacity()) * sizeof(std::uint64_t) +
-         (band_stamp_.capacity() + misses_.capacity() + ends_.capacity()) * sizeof(std::uint32_t) +
+         (band_stamp_.capacity() + misses_.capacity() + ends_.capacity() + far_hits_.capacity()) *
+             sizeof(std::uint32_t) +
          marked_.capacity() * sizeof(Run) +
          (ray_end_[0].capacity() + ray_end_[1].capacity() + ray_end_[2].capacity() + sorted_end_[0].capacity() +
           sorted_end_[1].capacity() + sorted_end_[2].capacity()) *
@@ -506,10 +508,24 @@ Status OccupancyMap::InsertStaticPoints(const Eigen::Vector3d& origin_W, const s
   std::size_t n_rays = 0;
   std::size_t steps_bound = 0;
   int max_total = 0;
+  const double far_range = options_.far_hit_range_m;
+  far_hits_.clear();
   for (const Eigen::Vector3f& pf : points_W) {
     const Eigen::Vector3d ray = pf.cast<double>() - origin_W;
     const double len = ray.norm();
     const bool hit = len <= range;
+    if (!hit && len <= far_range) {
+      // Beyond the ray range but within far_hit_range_m: the point's own cell is a hit as well
+      // (repeats are dropped when applied); its ray is cut at the range as any other.
+      const int fc[3] = {FloorToInt(static_cast<float>((pf.x() - base_W.x()) * inv_res)),
+                         FloorToInt(static_cast<float>((pf.y() - base_W.y()) * inv_res)),
+                         FloorToInt(static_cast<float>((pf.z() - base_W.z()) * inv_res))};
+      if (static_cast<unsigned>(fc[0]) < static_cast<unsigned>(nx) &&
+          static_cast<unsigned>(fc[1]) < static_cast<unsigned>(ny) &&
+          static_cast<unsigned>(fc[2]) < static_cast<unsigned>(nz)) {
+        far_hits_.push_back(tab[0][fc[0]] + tab[1][fc[1]] + tab[2][fc[2]]);
+      }
+    }
     const Eigen::Vector3d e_W = hit ? Eigen::Vector3d(pf.cast<double>()) : Eigen::Vector3d(origin_W + ray * (range / len));
     const float ex[3] = {static_cast<float>((e_W.x() - base_W.x()) * inv_res), static_cast<float>((e_W.y() - base_W.y()) * inv_res),
                          static_cast<float>((e_W.z() - base_W.z()) * inv_res)};
@@ -542,7 +558,7 @@ Status OccupancyMap::InsertStaticPoints(const Eigen::Vector3d& origin_W, const s
   for (std::uint32_t le : ends_) end_bits_[le >> 6] = end_cut_bits_[le >> 6] = 0;
   ends_.clear();
   // misses_ lists every touched cell once; it only grows (a resize value-initializes).
-  const std::size_t list_bound = std::min(steps_bound, log_odds_.size()) + 32;
+  const std::size_t list_bound = std::min(steps_bound + far_hits_.size(), log_odds_.size()) + 32;
   if (misses_.size() < list_bound) misses_.resize(list_bound);
   // 2. The walks.
   const std::uint32_t li0 = tab[0][u0[0]] + tab[1][u0[1]] + tab[2][u0[2]];
@@ -595,6 +611,16 @@ Status OccupancyMap::InsertStaticPoints(const Eigen::Vector3d& origin_W, const s
     detail::WalkRayPacketsAvx512(packets, out);
   } else {
     WalkScalar(o, u0, li0, n_rays, out);
+  }
+  // The far hits: a hit wins over the misses of the walks.
+  stats_.far_hits = 0;
+  for (const std::uint32_t lf : far_hits_) {
+    std::uint32_t& w = out.touched[lf >> 5];
+    const std::uint32_t bit = 1u << (lf & 31);
+    if ((w & bit) == 0) out.listed[out.listed_count++] = lf;
+    w |= bit;
+    stats_.far_hits += (out.hit[lf >> 5] & bit) == 0 ? 1 : 0;
+    out.hit[lf >> 5] |= bit;
   }
   const std::size_t n_listed = out.listed_count;
   stats_.cells_visited = out.visited;

@@ -220,6 +220,7 @@ bool AmbiguousRay(const Eigen::Vector3d& origin, const Eigen::Vector3f& pf, cons
   const double res = o.resolution_m;
   Eigen::Vector3d p = pf.cast<double>();
   const double len = (p - origin).norm();
+  if (len > o.ray_range_m && len <= o.far_hit_range_m && NearFace(p, res)) return true;  // its far hit's cell
   if (len > o.ray_range_m) p = origin + (p - origin) * (o.ray_range_m / len);
   if (NearFace(p, res)) return true;
   const Cell lo = FloorCell(origin.cwiseMin(p), res) - Cell::Ones();
@@ -275,6 +276,7 @@ class ReferenceMap {
   // With dedupe_end_cells only the first point of each end cell casts its ray, hit rays and cut
   // rays apart. End cells outside the window are not deduplicated (what the map does; the
   // header does not say, and the rays of such points still cross the window differently).
+  // A point beyond ray_range_m but within far_hit_range_m also hits its own cell (in the window).
   void Insert(const Eigen::Vector3d& origin, const Points& points) {
     const WindowIndex w = window();
     std::unordered_map<std::int64_t, Cell> hits;
@@ -285,6 +287,11 @@ class ReferenceMap {
       Eigen::Vector3d p = pf.cast<double>();
       bool hit = true;
       const double len = (p - origin).norm();
+      if (len > o_.ray_range_m && len <= o_.far_hit_range_m && w.In(FloorCell(p, o_.resolution_m))) {
+        const Cell far = FloorCell(p, o_.resolution_m);
+        hits.emplace(Key(far), far);
+        ++far_hits_;
+      }
       if (len > o_.ray_range_m) {
         p = origin + (p - origin) * (o_.ray_range_m / len);
         hit = false;
@@ -320,6 +327,7 @@ class ReferenceMap {
   const Cell& window_min() const { return min_; }
   int cleared() const { return cleared_; }
   int occupied_events() const { return occupied_events_; }
+  int far_hits() const { return far_hits_; }
 
  private:
   struct Entry {
@@ -344,6 +352,7 @@ class ReferenceMap {
   std::unordered_map<std::int64_t, Entry> cells_;
   int cleared_ = 0;
   int occupied_events_ = 0;
+  int far_hits_ = 0;
 };
 
 // Every window cell: state, probability (1e-5), and the inflation count against a from-scratch
@@ -387,6 +396,7 @@ struct RunCounts {
   int cleared = 0;
   int ambiguous = 0;
   int rays = 0;
+  int far_hits = 0;  // points that hit their own cell beyond ray_range_m (far_hit_range_m)
 };
 
 void RunAgainstReference(const MapOptions& o, std::uint64_t seed, int batches, RunCounts& counts) {
@@ -447,7 +457,8 @@ void RunAgainstReference(const MapOptions& o, std::uint64_t seed, int batches, R
   EXPECT_EQ(compared, batches);
   EXPECT_EQ(map.stats().slides, static_cast<std::size_t>(slides));
   EXPECT_LT(ambiguous, total_rays / 8) << "the filter should drop few rays";
-  counts = RunCounts{slides, resets, cut_rays, ref.occupied_events(), ref.cleared(), ambiguous, total_rays};
+  counts =
+      RunCounts{slides, resets, cut_rays, ref.occupied_events(), ref.cleared(), ambiguous, total_rays, ref.far_hits()};
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -474,6 +485,7 @@ TEST(OccupancyMapReference, RingBufferMatchesGlobalReferenceAt10cm) {
 TEST(OccupancyMapReference, RingBufferMatchesGlobalReferenceAt20cmWithOtherConstantsWithoutDedupe) {
   MapOptions o = SmallOptions(0.2);
   o.ray_range_m = 1.7;
+  o.far_hit_range_m = 0.0;     // cut rays alone: their misses are what clears cells here
   o.inflation_radius_m = 0.4;  // a 2-cell kernel
   o.slide_threshold_m = 0.45;
   o.p_hit = 0.7;               // two hits to occupy, fewer misses to clear
@@ -506,6 +518,22 @@ TEST(OccupancyMapReference, RingBufferMatchesGlobalReferenceWithTheScalarWalk) {
   EXPECT_GT(n.slides, 20);
   EXPECT_GT(n.cut_rays, 500);
   EXPECT_GT(n.occupied_events, 200);
+}
+
+// far_hit_range_m: points beyond the ray range hit their own cells too (and nothing between the
+// cut and them), against the reference, with both walkers.
+TEST(OccupancyMapReference, RingBufferMatchesGlobalReferenceWithFarHits) {
+  for (const bool simd : {true, false}) {
+    MapOptions o = SmallOptions(0.1);
+    o.ray_range_m = 1.5;
+    o.far_hit_range_m = 3.0;
+    o.simd_ray_walk = simd;
+    RunCounts n;
+    RunAgainstReference(o, 1004, 120, n);
+    EXPECT_GT(n.far_hits, 300) << "simd " << simd;
+    EXPECT_GT(n.cut_rays, n.far_hits) << "simd " << simd;  // some points lie beyond far_hit_range_m
+    EXPECT_GT(n.occupied_events, 300) << "simd " << simd;
+  }
 }
 
 // The constants of the spec: one hit occupies (p = 0.9), exactly 54 misses clear a saturated
@@ -552,14 +580,29 @@ TEST(OccupancyMapReference, HitWinsOverMissAndCountsOncePerBatch) {
   EXPECT_EQ(map.StaticState(map.CellOf(behind.cast<double>())), CellState::kOccupied);
 }
 
+// A small map of 0.1 m cells whose rays are cut at 1 m, placed near the world origin.
+struct CutAtOneMetre {
+  static MapOptions Options(double far_hit_range_m) {
+    MapOptions o = SmallOptions(0.1);
+    o.ray_range_m = 1.0;
+    o.far_hit_range_m = far_hit_range_m;
+    return o;
+  }
+  explicit CutAtOneMetre(double far_hit_range_m) : map(Options(far_hit_range_m)) {
+    placed = map.SetRobotPosition(Eigen::Vector3d(0.01, 0.02, 0.03)).ok();
+  }
+  OccupancyMap map;
+  bool placed = false;
+  const Eigen::Vector3d origin{0.013, 0.027, 0.031};
+};
+
 // A point beyond ray_range_m is pulled back to the range: misses only, its end cell included,
-// and nothing beyond the cut.
+// and nothing beyond the cut (with far_hit_range_m off).
 TEST(OccupancyMapReference, PointBeyondRangeGivesMissesOnly) {
-  MapOptions o = SmallOptions(0.1);
-  o.ray_range_m = 1.0;
-  OccupancyMap map(o);
-  ASSERT_TRUE(map.SetRobotPosition(Eigen::Vector3d(0.01, 0.02, 0.03)).ok());
-  const Eigen::Vector3d origin(0.013, 0.027, 0.031);
+  CutAtOneMetre m(0.0);
+  ASSERT_TRUE(m.placed);
+  OccupancyMap& map = m.map;
+  const Eigen::Vector3d& origin = m.origin;
   const Eigen::Vector3d far(1.731, 0.613, 0.237);
   const Eigen::Vector3d cut = origin + (far - origin) / (far - origin).norm();
   ASSERT_TRUE(map.InsertStaticPoints(origin, {far.cast<float>()}).ok());
@@ -574,6 +617,41 @@ TEST(OccupancyMapReference, PointBeyondRangeGivesMissesOnly) {
   EXPECT_EQ(map.StaticState(map.CellOf(cut)), CellState::kFree);
   EXPECT_EQ(map.StaticState(map.CellOf(origin + (far - origin) * 0.9)), CellState::kUnknown);
   EXPECT_EQ(map.StaticState(map.CellOf(far)), CellState::kUnknown);
+}
+
+// Between ray_range_m and far_hit_range_m a point's own cell is one hit, the ray is cut at the
+// range as without it, and the cells between the cut and the point stay unknown. A point beyond
+// far_hit_range_m gives misses only; a far hit in a cell that a cut ray ends in wins.
+TEST(OccupancyMapReference, PointBetweenRayRangeAndFarHitRangeHitsItsOwnCell) {
+  CutAtOneMetre m(1.6);
+  ASSERT_TRUE(m.placed);
+  OccupancyMap& map = m.map;
+  const Eigen::Vector3d& origin = m.origin;
+  const Eigen::Vector3d far(1.331, 0.613, 0.237);      // 1.47 m away
+  const Eigen::Vector3d beyond(-1.731, 0.613, 0.237);  // 1.85 m away
+  const Eigen::Vector3d cut = origin + (far - origin) / (far - origin).norm();
+  // Just beyond the range, where the ray's cut end lies in the point's own cell: the hit wins
+  // over that ray's last miss.
+  const Eigen::Vector3d dir = Eigen::Vector3d(0.2, -0.9, 0.1).normalized();
+  const Eigen::Vector3d just = origin + dir * 1.02;
+  ASSERT_EQ(map.CellOf(just), map.CellOf(origin + dir * 1.0));
+  ASSERT_TRUE(map.InsertStaticPoints(origin, {far.cast<float>(), beyond.cast<float>(), just.cast<float>()}).ok());
+  EXPECT_EQ(map.stats().far_hits, 2U);
+  EXPECT_NEAR(map.StaticProbability(map.CellOf(just)), 0.9, 1e-6);
+  int occupied = 0;
+  WindowIndex(map).ForEach([&](const Cell& c) { occupied += map.StaticState(c) == CellState::kOccupied; });
+  EXPECT_EQ(occupied, 2);
+  EXPECT_EQ(map.StaticState(map.CellOf(far)), CellState::kOccupied);
+  EXPECT_NEAR(map.StaticProbability(map.CellOf(far)), 0.9, 1e-6);
+  EXPECT_EQ(map.StaticState(map.CellOf(cut)), CellState::kFree);
+  EXPECT_EQ(map.StaticState(map.CellOf(origin + (far - origin) * 0.85)), CellState::kUnknown);
+  EXPECT_EQ(map.StaticState(map.CellOf(beyond)), CellState::kUnknown);
+  EXPECT_EQ(map.StaticState(map.CellOf(origin + (beyond - origin) * (1.0 / (beyond - origin).norm()))),
+            CellState::kFree);
+  // The next batch's far point farther along the same ray: a miss-free hit again.
+  ASSERT_TRUE(map.InsertStaticPoints(origin, {far.cast<float>()}).ok());
+  EXPECT_GT(map.StaticProbability(map.CellOf(far)), 0.9);
+  EXPECT_EQ(map.stats().far_hits, 1U);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1520,6 +1598,8 @@ TEST(OccupancyMapErrors, InvalidOptionsThrowAndValidateNamesTheField) {
   add("horizon_s", [](MapOptions& o) { o.horizon_s = -1.0; });
   add("slide_threshold_m", [](MapOptions& o) { o.slide_threshold_m = 0.0; });
   add("ray_range_m", [](MapOptions& o) { o.ray_range_m = kInf; });
+  add("far_hit_range_m", [](MapOptions& o) { o.far_hit_range_m = -1.0; });
+  add("far_hit_range_m", [](MapOptions& o) { o.far_hit_range_m = kNaN; });
   for (const Case& c : cases) {
     const Status s = c.o.Validate();
     EXPECT_TRUE(Mentions(s, c.field)) << c.field << ": " << s.message();

@@ -11,7 +11,8 @@
 // crosses as misses (3D DDA) and the end cell as a hit; in one batch a hit wins over misses.
 // With dedupe_end_cells (default) only the first point of each end cell casts its ray (hit
 // rays and rays cut at the range apart).
-// A point beyond ray_range_m is pulled back to the range and counts as misses only. A cell is
+// A point beyond ray_range_m is pulled back to the range and its ray counts as misses only;
+// within far_hit_range_m its own cell is a hit as well (nothing between the cut and it). A cell is
 // occupied when its probability is >= p_occ, free when <= p_free, unknown in between (and
 // before any update). Inflation by inflation_radius_m is kept incrementally: a cell that
 // becomes occupied (or stops being) adds (or removes) one count on every cell of a ball of
@@ -52,6 +53,7 @@ struct MapOptions {
   Eigen::Vector3d window_size_m = Eigen::Vector3d(20, 20, 6); // spec 30 example window
   double slide_threshold_m = 0.3;                             // spec 30
   double ray_range_m = 5.0;                                   // rays are cut here (miss-only beyond); issue 5
+  double far_hit_range_m = 10.0;                              // farther points hit their own cells up to here; ours
   double p_hit = 0.9;                                         // spec 30 / ROG-Map
   double p_miss = 0.49;
   double p_free = 0.499;
@@ -72,6 +74,9 @@ struct MapOptions {
     v("window_size_m", s.window_size_m, "m", "size of the robocentric window per axis");
     v("slide_threshold_m", s.slide_threshold_m, "m", "the window jumps when the robot is this far from its center");
     v("ray_range_m", s.ray_range_m, "m", "rays are cut at this range; beyond it points count as misses only");
+    v("far_hit_range_m", s.far_hit_range_m, "m",
+      "a point beyond ray_range_m but within this range also marks its own cell as a hit (no misses between); 0 or "
+      "less than ray_range_m disables");
     v("p_hit", s.p_hit, "-", "hit probability of the sensor model");
     v("p_miss", s.p_miss, "-", "miss probability of the sensor model");
     v("p_free", s.p_free, "-", "a cell at or below this probability is free");
@@ -98,6 +103,7 @@ enum class UnknownIs : std::uint8_t { kFree = 0, kOccupied = 1 };
 
 struct MapStats {
   std::size_t rays = 0;
+  std::size_t far_hits = 0;       // distinct cells of the last static update hit beyond ray_range_m (far_hit_range_m)
   std::size_t cells_visited = 0;  // cells the rays of the last static update visited, repeats and end cells included
   std::size_t cells_touched = 0;  // distinct cells the last static update updated (hit or miss)
   std::size_t cells_changed = 0;  // occupied-state changes of the last static update
@@ -232,6 +238,7 @@ class OccupancyMap {
   std::vector<std::uint32_t> axis_table_;  // per-axis local offsets of the window-relative coordinate
   Eigen::Vector3d base_W_ = Eigen::Vector3d::Zero();  // corner of the window's first cell
   std::vector<std::uint64_t> end_bits_, end_cut_bits_;  // end cells already cast in the batch (hit / cut rays)
+  std::vector<std::uint32_t> far_hits_;                 // cells hit beyond ray_range_m this batch (far_hit_range_m)
   std::vector<std::uint32_t> ends_;  // cells set in end_bits_ / end_cut_bits_ this batch, to clear them
   std::vector<Eigen::Vector3i> kernel_;
   // The kernel as runs along z (the layers' contiguous axis): offsets dx, dy, z0 and a length.
