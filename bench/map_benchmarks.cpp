@@ -11,8 +11,7 @@ namespace dynfly::map {
 namespace {
 
 // Frames of a depth-camera-like sensor at the window center: rays in an 87 x 58 degree
-// frustum ending on surfaces 1 to 6 m away (the rays beyond 5 m are cut there: misses only;
-// their points' own cells are far hits).
+// frustum ending on surfaces 1 to 6 m away (the ones beyond 5 m are cut: misses only).
 std::vector<std::vector<Eigen::Vector3f>> Frames(int rays, int frames) {
   std::mt19937_64 rng(1);
   std::uniform_real_distribution<double> az(-0.76, 0.76), el(-0.5, 0.5), depth(1.0, 6.0);
@@ -38,8 +37,8 @@ std::vector<std::vector<Eigen::Vector3f>> Frames(int rays, int frames) {
 }
 
 // A depth camera's frames in a structured scene: a 160 x 125 grid of rays over 87 x 58 degrees
-// ending on the ground 3 m below, a wall 4.5 m ahead with a bump, or a surface 6 m away (rays
-// cut at 5 m, far hits at 6 m); the sensor sways by a few centimetres between frames.
+// ending on the ground 3 m below, a wall 4.5 m ahead with a bump, or cut at 5 m; the sensor
+// sways by a few centimetres between frames.
 std::vector<std::vector<Eigen::Vector3f>> CameraFrames(int frames) {
   std::vector<std::vector<Eigen::Vector3f>> out(frames);
   for (int f = 0; f < frames; ++f) {

@@ -12,11 +12,12 @@
 // With dedupe_end_cells (default) only the first point of each end cell casts its ray (hit
 // rays and rays cut at the range apart).
 // A point beyond ray_range_m is pulled back to the range and its ray counts as misses only;
-// within far_hit_range_m its own cell is a hit as well (nothing between the cut and it). A cell is
-// occupied when its probability is >= p_occ, free when <= p_free, unknown in between (and
-// before any update). Inflation by inflation_radius_m is kept incrementally: a cell that
-// becomes occupied (or stops being) adds (or removes) one count on every cell of a ball of
-// that radius around it, so the cost follows the changes, not the map size.
+// with far_hit_range_m set (off by default) its own cell within that range is a hit as well
+// (nothing between the cut and it). A cell is occupied when its probability is >= p_occ,
+// free when <= p_free, unknown in between (and before any update). Inflation by
+// inflation_radius_m is kept incrementally: a cell that becomes occupied (or stops being) adds
+// (or removes) one count on every cell of a ball of that radius around it, so the cost follows
+// the changes, not the map size.
 // Cost: O(cells crossed) per batch plus O(changed cells * kernel); a point query is O(1).
 // Rays are walked 16 to a vector with AVX-512 where the CPU has it (simd_ray_walk), one by
 // one otherwise: the same cells either way.
@@ -53,7 +54,7 @@ struct MapOptions {
   Eigen::Vector3d window_size_m = Eigen::Vector3d(20, 20, 6); // spec 30 example window
   double slide_threshold_m = 0.3;                             // spec 30
   double ray_range_m = 5.0;                                   // rays are cut here (miss-only beyond); issue 5
-  double far_hit_range_m = 10.0;                              // farther points hit their own cells up to here; ours
+  double far_hit_range_m = 0.0;                               // 0 (off): spec 30; ours: far points hit their cells
   double p_hit = 0.9;                                         // spec 30 / ROG-Map
   double p_miss = 0.49;
   double p_free = 0.499;
