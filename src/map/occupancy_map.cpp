@@ -185,9 +185,6 @@ OccupancyMap::Range OccupancyMap::AxisRange(double a, double b, double c, double
   return r;
 }
 
-namespace {
-}  // namespace
-
 Status MapOptions::Validate() const {
   Status s = check::First(
       {check::InRange("resolution_m", resolution_m, 0.005, 10.0),

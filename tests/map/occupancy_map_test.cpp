@@ -277,20 +277,27 @@ class ReferenceMap {
   // rays apart. End cells outside the window are not deduplicated (what the map does; the
   // header does not say, and the rays of such points still cross the window differently).
   // A point beyond ray_range_m but within far_hit_range_m also hits its own cell (in the window).
+  // last_far_only() counts the batch's distinct cells hit by such points alone (no ray's end).
   void Insert(const Eigen::Vector3d& origin, const Points& points) {
     const WindowIndex w = window();
     std::unordered_map<std::int64_t, Cell> hits;
     std::unordered_map<std::int64_t, Cell> misses;
     std::unordered_set<std::int64_t> cast_hit;
     std::unordered_set<std::int64_t> cast_cut;
+    std::unordered_set<std::int64_t> far_cells;
+    std::unordered_set<std::int64_t> end_hits;
     for (const Eigen::Vector3f& pf : points) {
       Eigen::Vector3d p = pf.cast<double>();
       bool hit = true;
       const double len = (p - origin).norm();
-      if (len > o_.ray_range_m && len <= o_.far_hit_range_m && w.In(FloorCell(p, o_.resolution_m))) {
-        const Cell far = FloorCell(p, o_.resolution_m);
-        hits.emplace(Key(far), far);
-        ++far_hits_;
+      const Cell own = FloorCell(p, o_.resolution_m);
+      if (len > o_.ray_range_m && w.In(own)) {
+        if (len <= o_.far_hit_range_m) {
+          hits.emplace(Key(own), own);
+          far_cells.insert(Key(own));
+        } else {
+          ++beyond_far_;
+        }
       }
       if (len > o_.ray_range_m) {
         p = origin + (p - origin) * (o_.ray_range_m / len);
@@ -301,6 +308,7 @@ class ReferenceMap {
       for (const Cell& c : CrossedCells(origin, p, o_.resolution_m, w)) {
         if (hit && c == end) {
           hits.emplace(Key(c), c);
+          end_hits.insert(Key(c));
         } else {
           misses.emplace(Key(c), c);
         }
@@ -309,6 +317,9 @@ class ReferenceMap {
     for (const auto& [k, c] : hits) Apply(c, l_hit_);
     for (const auto& [k, c] : misses)
       if (!hits.count(k)) Apply(c, l_miss_);
+    last_far_only_ = 0;
+    for (const std::int64_t k : far_cells) last_far_only_ += end_hits.count(k) == 0 ? 1 : 0;
+    far_hits_ += last_far_only_;
   }
 
   double LogOdds(const Cell& c) const {
@@ -328,6 +339,8 @@ class ReferenceMap {
   int cleared() const { return cleared_; }
   int occupied_events() const { return occupied_events_; }
   int far_hits() const { return far_hits_; }
+  int last_far_only() const { return last_far_only_; }
+  int beyond_far() const { return beyond_far_; }
 
  private:
   struct Entry {
@@ -352,7 +365,9 @@ class ReferenceMap {
   std::unordered_map<std::int64_t, Entry> cells_;
   int cleared_ = 0;
   int occupied_events_ = 0;
-  int far_hits_ = 0;
+  int far_hits_ = 0;       // far-only cells, summed over the batches
+  int last_far_only_ = 0;  // of the last batch
+  int beyond_far_ = 0;     // points in the window beyond far_hit_range_m
 };
 
 // Every window cell: state, probability (1e-5), and the inflation count against a from-scratch
@@ -396,7 +411,8 @@ struct RunCounts {
   int cleared = 0;
   int ambiguous = 0;
   int rays = 0;
-  int far_hits = 0;  // points that hit their own cell beyond ray_range_m (far_hit_range_m)
+  int far_hits = 0;    // cells hit only by points beyond ray_range_m (far_hit_range_m), summed over batches
+  int beyond_far = 0;  // points in the window beyond far_hit_range_m (misses only)
 };
 
 void RunAgainstReference(const MapOptions& o, std::uint64_t seed, int batches, RunCounts& counts) {
@@ -453,12 +469,13 @@ void RunAgainstReference(const MapOptions& o, std::uint64_t seed, int batches, R
     const int bad = CompareWithReference(map, ref, &first);
     ++compared;
     ASSERT_EQ(bad, 0) << "batch " << b << ": " << bad << " cells differ; first: " << first;
+    ASSERT_EQ(map.stats().far_hits, static_cast<std::size_t>(ref.last_far_only())) << "batch " << b;
   }
   EXPECT_EQ(compared, batches);
   EXPECT_EQ(map.stats().slides, static_cast<std::size_t>(slides));
   EXPECT_LT(ambiguous, total_rays / 8) << "the filter should drop few rays";
-  counts =
-      RunCounts{slides, resets, cut_rays, ref.occupied_events(), ref.cleared(), ambiguous, total_rays, ref.far_hits()};
+  counts = RunCounts{slides,    resets,     cut_rays,       ref.occupied_events(), ref.cleared(),
+                     ambiguous, total_rays, ref.far_hits(), ref.beyond_far()};
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -485,7 +502,6 @@ TEST(OccupancyMapReference, RingBufferMatchesGlobalReferenceAt10cm) {
 TEST(OccupancyMapReference, RingBufferMatchesGlobalReferenceAt20cmWithOtherConstantsWithoutDedupe) {
   MapOptions o = SmallOptions(0.2);
   o.ray_range_m = 1.7;
-  o.far_hit_range_m = 0.0;     // cut rays alone: their misses are what clears cells here
   o.inflation_radius_m = 0.4;  // a 2-cell kernel
   o.slide_threshold_m = 0.45;
   o.p_hit = 0.7;               // two hits to occupy, fewer misses to clear
@@ -526,12 +542,15 @@ TEST(OccupancyMapReference, RingBufferMatchesGlobalReferenceWithFarHits) {
   for (const bool simd : {true, false}) {
     MapOptions o = SmallOptions(0.1);
     o.ray_range_m = 1.5;
-    o.far_hit_range_m = 3.0;
+    o.far_hit_range_m = 2.2;  // the 4 x 4 x 2 m window reaches 3 m from its centre
     o.simd_ray_walk = simd;
+    if (simd && !OccupancyMap(o).simd_ray_walk()) continue;  // no AVX-512 here: the scalar pass covers it
     RunCounts n;
     RunAgainstReference(o, 1004, 120, n);
     EXPECT_GT(n.far_hits, 300) << "simd " << simd;
-    EXPECT_GT(n.cut_rays, n.far_hits) << "simd " << simd;  // some points lie beyond far_hit_range_m
+    EXPECT_GT(n.beyond_far, 50) << "simd " << simd;
+    std::cout << "[          ] far-only cells " << n.far_hits << ", points beyond far_hit_range_m " << n.beyond_far
+              << "\n";  // and points in the window beyond far_hit_range_m
     EXPECT_GT(n.occupied_events, 300) << "simd " << simd;
   }
 }
@@ -597,26 +616,29 @@ struct CutAtOneMetre {
 };
 
 // A point beyond ray_range_m is pulled back to the range: misses only, its end cell included,
-// and nothing beyond the cut (with far_hit_range_m off).
+// and nothing beyond the cut (with far_hit_range_m off: 0, or not beyond ray_range_m).
 TEST(OccupancyMapReference, PointBeyondRangeGivesMissesOnly) {
-  CutAtOneMetre m(0.0);
-  ASSERT_TRUE(m.placed);
-  OccupancyMap& map = m.map;
-  const Eigen::Vector3d& origin = m.origin;
-  const Eigen::Vector3d far(1.731, 0.613, 0.237);
-  const Eigen::Vector3d cut = origin + (far - origin) / (far - origin).norm();
-  ASSERT_TRUE(map.InsertStaticPoints(origin, {far.cast<float>()}).ok());
-  int occupied = 0;
-  int free = 0;
-  WindowIndex(map).ForEach([&](const Cell& c) {
-    occupied += map.StaticState(c) == CellState::kOccupied;
-    free += map.StaticState(c) == CellState::kFree;
-  });
-  EXPECT_EQ(occupied, 0);
-  EXPECT_EQ(free, static_cast<int>(CrossedCells(origin, cut, 0.1, WindowIndex(map)).size()));
-  EXPECT_EQ(map.StaticState(map.CellOf(cut)), CellState::kFree);
-  EXPECT_EQ(map.StaticState(map.CellOf(origin + (far - origin) * 0.9)), CellState::kUnknown);
-  EXPECT_EQ(map.StaticState(map.CellOf(far)), CellState::kUnknown);
+  for (const double far_hit_range_m : {0.0, 0.5, 1.0}) {  // off: 0, or any range up to ray_range_m
+    CutAtOneMetre m(far_hit_range_m);
+    ASSERT_TRUE(m.placed);
+    OccupancyMap& map = m.map;
+    const Eigen::Vector3d& origin = m.origin;
+    const Eigen::Vector3d far(1.731, 0.613, 0.237);
+    const Eigen::Vector3d cut = origin + (far - origin) / (far - origin).norm();
+    ASSERT_TRUE(map.InsertStaticPoints(origin, {far.cast<float>()}).ok());
+    int occupied = 0;
+    int free = 0;
+    WindowIndex(map).ForEach([&](const Cell& c) {
+      occupied += map.StaticState(c) == CellState::kOccupied;
+      free += map.StaticState(c) == CellState::kFree;
+    });
+    EXPECT_EQ(occupied, 0) << far_hit_range_m;
+    EXPECT_EQ(free, static_cast<int>(CrossedCells(origin, cut, 0.1, WindowIndex(map)).size())) << far_hit_range_m;
+    EXPECT_EQ(map.StaticState(map.CellOf(cut)), CellState::kFree) << far_hit_range_m;
+    EXPECT_EQ(map.StaticState(map.CellOf(origin + (far - origin) * 0.9)), CellState::kUnknown) << far_hit_range_m;
+    EXPECT_EQ(map.StaticState(map.CellOf(far)), CellState::kUnknown) << far_hit_range_m;
+    EXPECT_EQ(map.stats().far_hits, 0U) << far_hit_range_m;
+  }
 }
 
 // Between ray_range_m and far_hit_range_m a point's own cell is one hit, the ray is cut at the
@@ -627,7 +649,7 @@ TEST(OccupancyMapReference, PointBetweenRayRangeAndFarHitRangeHitsItsOwnCell) {
   ASSERT_TRUE(m.placed);
   OccupancyMap& map = m.map;
   const Eigen::Vector3d& origin = m.origin;
-  const Eigen::Vector3d far(1.331, 0.613, 0.237);      // 1.47 m away
+  const Eigen::Vector3d far(1.331, 0.613, 0.237);      // 1.46 m away
   const Eigen::Vector3d beyond(-1.731, 0.613, 0.237);  // 1.85 m away
   const Eigen::Vector3d cut = origin + (far - origin) / (far - origin).norm();
   // Just beyond the range, where the ray's cut end lies in the point's own cell: the hit wins
@@ -648,10 +670,18 @@ TEST(OccupancyMapReference, PointBetweenRayRangeAndFarHitRangeHitsItsOwnCell) {
   EXPECT_EQ(map.StaticState(map.CellOf(beyond)), CellState::kUnknown);
   EXPECT_EQ(map.StaticState(map.CellOf(origin + (beyond - origin) * (1.0 / (beyond - origin).norm()))),
             CellState::kFree);
-  // The next batch's far point farther along the same ray: a miss-free hit again.
+  // The same far point in the next batch: a second hit, and the counter is the batch's.
   ASSERT_TRUE(map.InsertStaticPoints(origin, {far.cast<float>()}).ok());
   EXPECT_GT(map.StaticProbability(map.CellOf(far)), 0.9);
   EXPECT_EQ(map.stats().far_hits, 1U);
+  // A near hit and a far point in one cell: one hit, and no far-only cell.
+  const Eigen::Vector3d dir2 = Eigen::Vector3d(-0.3, 0.8, -0.2).normalized();
+  const Eigen::Vector3d near_end = origin + dir2 * 0.995;
+  const Eigen::Vector3d far_end = origin + dir2 * 1.005;
+  ASSERT_EQ(map.CellOf(near_end), map.CellOf(far_end));
+  ASSERT_TRUE(map.InsertStaticPoints(origin, {far_end.cast<float>(), near_end.cast<float>()}).ok());
+  EXPECT_EQ(map.stats().far_hits, 0U);
+  EXPECT_NEAR(map.StaticProbability(map.CellOf(near_end)), 0.9, 1e-6);
 }
 
 // ---------------------------------------------------------------------------------------------

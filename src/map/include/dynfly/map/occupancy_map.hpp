@@ -54,7 +54,7 @@ struct MapOptions {
   Eigen::Vector3d window_size_m = Eigen::Vector3d(20, 20, 6); // spec 30 example window
   double slide_threshold_m = 0.3;                             // spec 30
   double ray_range_m = 5.0;                                   // rays are cut here (miss-only beyond); issue 5
-  double far_hit_range_m = 0.0;                               // 0 (off): spec 30; ours: far points hit their cells
+  double far_hit_range_m = 0.0;                               // farther points hit their cells; 0: off (spec 30); ours
   double p_hit = 0.9;                                         // spec 30 / ROG-Map
   double p_miss = 0.49;
   double p_free = 0.499;
@@ -76,8 +76,8 @@ struct MapOptions {
     v("slide_threshold_m", s.slide_threshold_m, "m", "the window jumps when the robot is this far from its center");
     v("ray_range_m", s.ray_range_m, "m", "rays are cut at this range; beyond it points count as misses only");
     v("far_hit_range_m", s.far_hit_range_m, "m",
-      "a point beyond ray_range_m but within this range also marks its own cell as a hit (no misses between); 0 or "
-      "less than ray_range_m disables");
+      "a point beyond ray_range_m but within this range also marks its own cell as a hit (no misses between); 0, or "
+      "any value up to ray_range_m, disables (the default, as spec 30)");
     v("p_hit", s.p_hit, "-", "hit probability of the sensor model");
     v("p_miss", s.p_miss, "-", "miss probability of the sensor model");
     v("p_free", s.p_free, "-", "a cell at or below this probability is free");
@@ -104,7 +104,7 @@ enum class UnknownIs : std::uint8_t { kFree = 0, kOccupied = 1 };
 
 struct MapStats {
   std::size_t rays = 0;
-  std::size_t far_hits = 0;       // distinct cells of the last static update hit beyond ray_range_m (far_hit_range_m)
+  std::size_t far_hits = 0;       // distinct cells of the last static update hit only by points beyond ray_range_m
   std::size_t cells_visited = 0;  // cells the rays of the last static update visited, repeats and end cells included
   std::size_t cells_touched = 0;  // distinct cells the last static update updated (hit or miss)
   std::size_t cells_changed = 0;  // occupied-state changes of the last static update
