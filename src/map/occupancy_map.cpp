@@ -478,16 +478,29 @@ Status OccupancyMap::InsertStaticPoints(const Eigen::Vector3d& origin_W, const s
   // The walk runs in cell units relative to the window's first cell (computed in double), so
   // its precision does not depend on how far the window is from the world origin.
   const Eigen::Vector3d& base_W = base_W_;
-  const float o[3] = {static_cast<float>((origin_W.x() - base_W.x()) * inv_res),
-                      static_cast<float>((origin_W.y() - base_W.y()) * inv_res),
-                      static_cast<float>((origin_W.z() - base_W.z()) * inv_res)};
+  const auto to_cells = [&](const Eigen::Vector3d& p_W, float u[3]) {
+    for (int a = 0; a < 3; ++a) u[a] = static_cast<float>((p_W[a] - base_W[a]) * inv_res);
+  };
+  float o[3];
+  to_cells(origin_W, o);
   const int nx = n_.x();
   const int ny = n_.y();
   const int nz = n_.z();
   // A step is an increment, a bound check and three L1-resident table loads (SetWindowMin).
   const std::uint32_t* tab[3] = {axis_table_.data(), axis_table_.data() + nx, axis_table_.data() + nx + ny};
+  // The local index of window-relative cell c, if it lies in the window.
+  const auto local_in_window = [&](const int c[3], std::uint32_t& li) {
+    if (static_cast<unsigned>(c[0]) >= static_cast<unsigned>(nx) ||
+        static_cast<unsigned>(c[1]) >= static_cast<unsigned>(ny) ||
+        static_cast<unsigned>(c[2]) >= static_cast<unsigned>(nz)) {
+      return false;
+    }
+    li = tab[0][c[0]] + tab[1][c[1]] + tab[2][c[2]];
+    return true;
+  };
   const int u0[3] = {FloorToInt(o[0]), FloorToInt(o[1]), FloorToInt(o[2])};  // the origin's cell, window-relative
-  if (u0[0] < 0 || u0[0] >= nx || u0[1] < 0 || u0[1] >= ny || u0[2] < 0 || u0[2] >= nz) {
+  std::uint32_t li0 = 0;
+  if (!local_in_window(u0, li0)) {
     return Status::Invalid("map: sensor origin " + FormatFieldValue(origin_W) + " is outside the window");
   }
   // 1. Every point to a ray: its end in window-relative cell units, cut to the range; with
@@ -514,26 +527,21 @@ Status OccupancyMap::InsertStaticPoints(const Eigen::Vector3d& origin_W, const s
     if (!hit && len <= far_range) {
       // Beyond the ray range but within far_hit_range_m: the point's own cell is a hit as well
       // (repeats are dropped when applied); its ray is cut at the range as any other.
-      const int fc[3] = {FloorToInt(static_cast<float>((pf.x() - base_W.x()) * inv_res)),
-                         FloorToInt(static_cast<float>((pf.y() - base_W.y()) * inv_res)),
-                         FloorToInt(static_cast<float>((pf.z() - base_W.z()) * inv_res))};
-      if (static_cast<unsigned>(fc[0]) < static_cast<unsigned>(nx) &&
-          static_cast<unsigned>(fc[1]) < static_cast<unsigned>(ny) &&
-          static_cast<unsigned>(fc[2]) < static_cast<unsigned>(nz)) {
-        far_hits_.push_back(tab[0][fc[0]] + tab[1][fc[1]] + tab[2][fc[2]]);
-      }
+      float fu[3];
+      to_cells(pf.cast<double>(), fu);
+      const int fc[3] = {FloorToInt(fu[0]), FloorToInt(fu[1]), FloorToInt(fu[2])};
+      std::uint32_t lf = 0;
+      if (local_in_window(fc, lf)) far_hits_.push_back(lf);
     }
     const Eigen::Vector3d e_W = hit ? Eigen::Vector3d(pf.cast<double>()) : Eigen::Vector3d(origin_W + ray * (range / len));
-    const float ex[3] = {static_cast<float>((e_W.x() - base_W.x()) * inv_res), static_cast<float>((e_W.y() - base_W.y()) * inv_res),
-                         static_cast<float>((e_W.z() - base_W.z()) * inv_res)};
+    float ex[3];
+    to_cells(e_W, ex);
     const int ec[3] = {FloorToInt(ex[0]), FloorToInt(ex[1]), FloorToInt(ex[2])};
     if (options_.dedupe_end_cells) {
       // One ray per end cell and batch: the others would cross nearly the same cells to the
       // same hit (ROG-Map filters its input the same way).
-      if (static_cast<unsigned>(ec[0]) < static_cast<unsigned>(nx) &&
-          static_cast<unsigned>(ec[1]) < static_cast<unsigned>(ny) &&
-          static_cast<unsigned>(ec[2]) < static_cast<unsigned>(nz)) {
-        const std::uint32_t le = tab[0][ec[0]] + tab[1][ec[1]] + tab[2][ec[2]];
+      std::uint32_t le = 0;
+      if (local_in_window(ec, le)) {
         // Hit rays and cut rays are deduplicated apart, so that a cut ray never hides a hit.
         std::uint64_t& w = (hit ? end_bits_ : end_cut_bits_)[le >> 6];
         const std::uint64_t bit = std::uint64_t{1} << (le & 63);
@@ -558,7 +566,6 @@ Status OccupancyMap::InsertStaticPoints(const Eigen::Vector3d& origin_W, const s
   const std::size_t list_bound = std::min(steps_bound + far_hits_.size(), log_odds_.size()) + 32;
   if (misses_.size() < list_bound) misses_.resize(list_bound);
   // 2. The walks.
-  const std::uint32_t li0 = tab[0][u0[0]] + tab[1][u0[1]] + tab[2][u0[2]];
   detail::WalkOutput out{touched_bits_.data(), hit_bits_.data(), misses_.data(), 0, 0};
   if (simd_walk_ && n_rays > 0) {
     // Sorted by length (a counting sort) into packets of 16, padded with rays that stay at the origin.
