@@ -1066,23 +1066,13 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
       };
       return key(x) < key(y);
     };
-    // Each pixel's run: a few points, by insertion; a long one (many points in one pixel) by
-    // std::sort.
+    // Each pixel's run (std::sort sorts a short one by insertion).
     std::int32_t* ord = m.order.data();
     for (std::size_t a = 0; a < m.order.size();) {
       const std::int32_t px = m.proj_pixel[static_cast<std::size_t>(ord[a])];
       std::size_t b = a + 1;
       while (b < m.order.size() && m.proj_pixel[static_cast<std::size_t>(ord[b])] == px) ++b;
-      if (b - a > 16) {
-        std::sort(ord + a, ord + b, before);
-      } else {
-        for (std::size_t i = a + 1; i < b; ++i) {
-          const std::int32_t v = ord[i];
-          std::size_t k = i;
-          for (; k > a && before(v, ord[k - 1]); --k) ord[k] = ord[k - 1];
-          ord[k] = v;
-        }
-      }
+      if (b - a > 1) std::sort(ord + a, ord + b, before);
       a = b;
     }
     for (const std::int32_t oj : m.order) {
