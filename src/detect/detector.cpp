@@ -111,7 +111,20 @@ struct Projection {
     const bool ok = (range > 1e-6F) & (row >= 0) & (row < height) & (col >= 0) & (col < width);
     return ok ? row * width + col : -1;
   }
+  // The place of p_I in pixel units as PixelOf computes it, before the floor and the wrap: its
+  // pixel's column and row plus their fractions.
+  void SubPixelOf(float x, float y, float z, float& col_f, float& row_f) const {
+    const float rho2 = x * x + y * y;
+    col_f = (FastAtan2(y, x) - az_min) * inv_hres;
+    row_f = (FastAtan2(z, std::sqrt(rho2)) - el_min) * inv_vres;
+  }
 };
+
+// A fraction of a pixel in [0, 1) in 1/256 steps, and back (the step's middle).
+std::uint16_t QuantizeFraction(float f) {
+  return static_cast<std::uint16_t>(std::clamp(FloorToInt(f * 256.0F), 0, 255));
+}
+float FractionOf(unsigned q) { return (static_cast<float>(q) + 0.5F) / 256.0F; }
 
 // ImageGeometry::ProjectBatch's loop; rt: the rows of [R | t]. On CPUs with AVX-512 a clone of
 // it runs 16 points to a vector where the baseline runs 4. This file is built without
@@ -262,16 +275,21 @@ struct DepthImage {
   // (generation below carry_generations), set as points enter. Test 4 looks no further where
   // it is 0, as for nearly every point.
   std::vector<std::uint8_t> carry_near;
+  // With test 1's depth interpolation (interp_half_px1 > 0) only: per stored point, its place
+  // within its pixel (the column's fraction in the high byte, the row's in the low, 1/256 steps).
+  std::vector<std::uint16_t> subpixel;
 
-  void Allocate(std::size_t pixels, std::size_t capacity) {
+  void Allocate(std::size_t pixels, std::size_t capacity, bool with_subpixel) {
     cells.assign(pixels, PixelCell{});
     carry_near.assign(pixels, 0);
     points.reserve(capacity);
+    if (with_subpixel) subpixel.reserve(capacity);
   }
   void Open(double stamp_s, const Pose& T_WS) {
     std::fill(cells.begin(), cells.end(), PixelCell{});
     std::fill(carry_near.begin(), carry_near.end(), 0);
     points.clear();
+    subpixel.clear();
     packed = false;
     in_use = true;
     open_s = stamp_s;
@@ -282,6 +300,7 @@ struct DepthImage {
   }
   std::size_t Bytes() const {
     return cells.capacity() * sizeof(PixelCell) + carry_near.capacity() + points.capacity() * sizeof(StoredPoint) +
+           subpixel.capacity() * sizeof(std::uint16_t) +
            (static_start.capacity() + persistent_start.capacity()) * sizeof(std::int32_t) +
            (static_range.capacity() + persistent_range.capacity()) * sizeof(float) +
            background.capacity() * sizeof(Background);
@@ -453,7 +472,8 @@ DetectorOptions DetectorOptions::Preset(const std::string& name) {
   if (name == "spinning_lidar") {
     // The simulated 32-line unit: 0.2 deg columns (3.5 mrad), lines 1 deg apart over -16..15 deg,
     // 10 Hz. Columns 2x the azimuth step; one row per line (finer rows would be empty between
-    // lines); reference 64-line config: 15 images of one frame each, 5 points per pixel.
+    // lines); reference 64-line config: 15 images of one frame each, 5 points per pixel. Test
+    // 1's depth interpolation between the lines (docs/detect.md).
     o.max_depth_images = 15;
     o.depth_image_dur_s = 0.1;
     o.hor_res_rad = 0.007;
@@ -466,6 +486,7 @@ DetectorOptions DetectorOptions::Preset(const std::string& name) {
     o.free_space_range_m = 60.0;
     o.free_el_min_deg = -16.0;
     o.free_el_max_deg = 15.0;
+    o.interp_half_px1 = 1;
     return o;
   }
   throw Error("unknown detector preset '" + name + "' (known: mid360, depth_camera, spinning_lidar)");
@@ -519,6 +540,10 @@ Status DetectorOptions::Validate() const {
       InRange("map_cons_depth1_per_m", map_cons_depth1_per_m, 0.0, 1.0),
       NonNegative("map_cons_rad1", map_cons_rad1),
       NonNegative("map_cons_dis1_m", map_cons_dis1_m),
+      InRange("interp_half_px1", interp_half_px1, 0, 3),
+      NonNegative("interp_depth1_m", interp_depth1_m),
+      InRange("interp_depth1_per_m", interp_depth1_per_m, 0.0, 1.0),
+      InRange("interp_span1", interp_span1, 0.0, 10.0),
       Positive("v_min2_mps", v_min2_mps),
       NonNegative("acc2_mps2", acc2_mps2),
       Positive("occ_depth2_m", occ_depth2_m),
@@ -636,6 +661,71 @@ bool ConsistentWithStatic(const ImageGeometry& geo, const DepthImage& img, const
   // all of it.
   return geo.ForWindowRuns(px.col, px.row, std::min(hw, 1), std::min(vw, 1), any_static) ||
          geo.ForWindowRuns(px.col, px.row, hw, vw, any_persistent);
+}
+
+// Test 1's depth interpolation: the range, from the viewpoint of `img`, of its static surface in
+// the direction (col + fc, row + fr) in pixel units (fc, fr: fractions of pixel (col, row)),
+// interpolated barycentrically in the triangle of static points that holds that direction. Its
+// corners are chosen among the nearest static point (in angle) of each quadrant around the
+// direction, within `half` pixels; of the triangles that hold it, with ranges spanning at most
+// max_span, the one of least perimeter. NaN when none does. With persistent_beyond_3x3 only
+// persistent points count beyond the 3x3 pixels around (col, row). O(window points).
+float InterpolatedStaticRange(const ImageGeometry& geo, const DepthImage& img, int col, int row, float fc, float fr,
+                              int half, float max_span, bool persistent_beyond_3x3) {
+  struct Corner {
+    float x = 0.0F;  // angular offsets from the direction [rad]
+    float y = 0.0F;
+    float dist2 = kInf;
+    float range = 0.0F;
+  };
+  Corner corners[4];  // by quadrant: bit 0 right of the direction, bit 1 above it
+  geo.ForWindow(col, row, half, half, [&](int i) {
+    const auto ui = static_cast<std::size_t>(i);
+    if (img.cells[ui].static_min == kInf) return false;  // no static point
+    int dcol = i % geo.width - col;
+    if (geo.wrap) dcol = dcol > geo.width / 2 ? dcol - geo.width : (dcol < -geo.width / 2 ? dcol + geo.width : dcol);
+    const int drow = i / geo.width - row;
+    const bool near = std::abs(dcol) <= 1 && std::abs(drow) <= 1;
+    for (std::int32_t k = img.cells[ui].head; k >= 0; k = img.points[static_cast<std::size_t>(k)].next) {
+      const StoredPoint& q = img.points[static_cast<std::size_t>(k)];
+      if (q.state != kStatic || (persistent_beyond_3x3 && !near && q.persistent == 0)) continue;
+      const unsigned sub = img.subpixel[static_cast<std::size_t>(k)];
+      const float x = (static_cast<float>(dcol) + FractionOf(sub >> 8) - fc) * geo.hres;
+      const float y = (static_cast<float>(drow) + FractionOf(sub & 255U) - fr) * geo.vres;
+      Corner& c = corners[(x >= 0.0F ? 1 : 0) + (y >= 0.0F ? 2 : 0)];
+      const float dist2 = x * x + y * y;
+      if (dist2 < c.dist2) c = {x, y, dist2, q.range_m};
+    }
+    return false;
+  });
+  float best_perimeter = kInf;
+  float best_range = std::numeric_limits<float>::quiet_NaN();
+  const auto side = [](const Corner& a, const Corner& b) { return std::hypot(a.x - b.x, a.y - b.y); };
+  for (int a = 0; a < 4; ++a) {
+    for (int b = a + 1; b < 4; ++b) {
+      for (int c = b + 1; c < 4; ++c) {
+        const Corner& A = corners[a];
+        const Corner& B = corners[b];
+        const Corner& C = corners[c];
+        if (A.dist2 == kInf || B.dist2 == kInf || C.dist2 == kInf) continue;
+        if (std::max({A.range, B.range, C.range}) - std::min({A.range, B.range, C.range}) > max_span) continue;
+        const float perimeter = side(A, B) + side(B, C) + side(C, A);
+        const float det = (B.x - A.x) * (C.y - A.y) - (C.x - A.x) * (B.y - A.y);
+        // Nearly collinear corners (twice the area below 1e-3 of the perimeter squared) hold no
+        // direction reliably.
+        if (std::fabs(det) <= 1e-3F * perimeter * perimeter || perimeter >= best_perimeter) continue;
+        // The direction is the origin of the offsets.
+        const float wb = ((-A.x) * (C.y - A.y) - (C.x - A.x) * (-A.y)) / det;
+        const float wc = ((B.x - A.x) * (-A.y) - (-A.x) * (B.y - A.y)) / det;
+        const float wa = 1.0F - wb - wc;
+        constexpr float kEdge = -1e-4F;  // on an edge counts as inside
+        if (wa < kEdge || wb < kEdge || wc < kEdge) continue;
+        best_perimeter = perimeter;
+        best_range = wa * A.range + wb * B.range + wc * C.range;
+      }
+    }
+  }
+  return best_range;
 }
 
 // The first-seen time of the surface at range d in pixel i of `img`, relative to the image's
@@ -942,7 +1032,7 @@ MovingPointDetector::MovingPointDetector(const DetectorOptions& options) : optio
   }
   impl_->images.resize(static_cast<std::size_t>(options_.max_depth_images));
   for (DepthImage& img : impl_->images) {
-    img.Allocate(pixels, static_cast<std::size_t>(options_.max_points_per_image));
+    img.Allocate(pixels, static_cast<std::size_t>(options_.max_points_per_image), options_.interp_half_px1 > 0);
   }
   const DetectorOptions& o = options_;
   auto f = [](double v) { return static_cast<float>(v); };
@@ -1026,6 +1116,7 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
     const std::size_t capacity = static_cast<std::size_t>(options_.max_points_per_image);
     const float base_rel = static_cast<float>(f.stamp_s - img->open_s);
     const auto persist = static_cast<float>(options_.static_persist_s);
+    const bool with_subpixel = options_.interp_half_px1 > 0;
     // Every point's pixel first, in one vectorized pass.
     const std::size_t np = f.points.size();
     m.GrowScratch(np, 1);
@@ -1099,6 +1190,15 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
       s.persistent = -p.since_s >= persist ? 1 : 0;
       cell.head = static_cast<std::int32_t>(img->points.size());
       img->points.push_back(s);
+      if (with_subpixel) {
+        const Eigen::Vector3f p_I = img->R_IW * p.p_W + img->t_IW;
+        float col_f = 0.0F;
+        float row_f = 0.0F;
+        m.geo.SubPixelOf(p_I.x(), p_I.y(), p_I.z(), col_f, row_f);
+        img->subpixel.push_back(
+            static_cast<std::uint16_t>(QuantizeFraction(col_f - static_cast<float>(FloorToInt(col_f))) << 8 |
+                                       QuantizeFraction(row_f - static_cast<float>(FloorToInt(row_f)))));
+      }
       ++cell.count;
       img->newest_rel_s = std::max(img->newest_rel_s, s.t_rel_s);
       cell.all_min = std::min(cell.all_min, s.range_m);
@@ -1162,6 +1262,10 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
   const bool persistence = options_.static_persist_s > 0.0;
   const auto cons_depth1 = static_cast<float>(options_.map_cons_depth1_m);
   const auto cons_depth1_per_m = static_cast<float>(options_.map_cons_depth1_per_m);
+  const int interp_half1 = options_.interp_half_px1;
+  const auto interp_depth1 = static_cast<float>(options_.interp_depth1_m);
+  const auto interp_depth1_per_m = static_cast<float>(options_.interp_depth1_per_m);
+  const auto interp_span1 = static_cast<float>(options_.interp_span1);
   // 2a. In input order: validity and world coordinates; the valid points, compacted (index j,
   // their slot in the frame's record), in the sensor frame for the projections.
   m.GrowScratch(n, std::max(n_views, 1));
@@ -1310,9 +1414,21 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
         // With persistence, a vote that only young static points would have stopped fires but
         // makes no suspect: holding such points out would repeat that cascade on new surfaces.
         const auto consistent = [&](bool persistent_only) {
-          return ConsistentWithStatic(m.geo, *v.img, px, cons_depth1 + cons_depth1_per_m * px.range_m,
-                                      static_cast<float>(options_.map_cons_rad1),
-                                      static_cast<float>(options_.map_cons_dis1_m), persistent_only);
+          if (ConsistentWithStatic(m.geo, *v.img, px, cons_depth1 + cons_depth1_per_m * px.range_m,
+                                   static_cast<float>(options_.map_cons_rad1),
+                                   static_cast<float>(options_.map_cons_dis1_m), persistent_only)) {
+            return true;
+          }
+          if (interp_half1 == 0) return false;
+          // The point's place within its pixel of image k, as the batch projection found the pixel.
+          const Eigen::Vector3f p_I = v.R_IS * Eigen::Vector3f(m.sx[j], m.sy[j], m.sz[j]) + v.t_IS;
+          float col_f = 0.0F;
+          float row_f = 0.0F;
+          m.geo.SubPixelOf(p_I.x(), p_I.y(), p_I.z(), col_f, row_f);
+          const float r = InterpolatedStaticRange(
+              m.geo, *v.img, px.col, px.row, col_f - static_cast<float>(FloorToInt(col_f)),
+              row_f - static_cast<float>(FloorToInt(row_f)), interp_half1, interp_span1 * px.range_m, persistent_only);
+          return std::fabs(r - px.range_m) <= interp_depth1 + interp_depth1_per_m * px.range_m;  // false for NaN
         };
         const bool free_only = occ == 3;
         const bool vote = !consistent(persistence);

@@ -487,6 +487,11 @@ TEST(DetectorOptionsTest, InvalidOptionsNameTheFieldAndThrowFromTheConstructor) 
       {"carry_generations", [](DetectorOptions& o) { o.carry_generations = -1; }},
       {"carry_depth_m", [](DetectorOptions& o) { o.carry_depth_m = kNan; }},
       {"carry_speed_mps", [](DetectorOptions& o) { o.carry_speed_mps = -1.0; }},
+      {"interp_half_px1", [](DetectorOptions& o) { o.interp_half_px1 = 4; }},
+      {"interp_half_px1", [](DetectorOptions& o) { o.interp_half_px1 = -1; }},
+      {"interp_depth1_m", [](DetectorOptions& o) { o.interp_depth1_m = kNan; }},
+      {"interp_depth1_per_m", [](DetectorOptions& o) { o.interp_depth1_per_m = 1.5; }},
+      {"interp_span1", [](DetectorOptions& o) { o.interp_span1 = -0.1; }},
       // Fine enough for the range checks, but the image would be too large.
       {"hor_res_rad",
        [](DetectorOptions& o) {
@@ -1982,11 +1987,11 @@ Sensor SpinningLidar(double az_half_deg = 180.0) {
   return s;
 }
 
-// The room around the sensor, which drives along y = 1.8 m (clear of the crates) at 1 m/s.
-void RunSpinningLidarThroughTheRoom(Counts& all, Counts& ground) {
-  MovingPointDetector det(DetectorOptions::Preset("spinning_lidar"));
-  const PoseAt pose = [](double t) { return Pose::FromXyzRpy({t - 2.0, 1.8, 1.0}, 0.0, 0.0, 0.1 * t); };
-  RunSequence(det, StaticRoomAround(), SpinningLidar(), 10.0, 16, pose, 131,
+// The room around the spinning LiDAR moving along `pose`: counts over the frames from t = 1 s.
+void RunSpinningLidarInTheRoom(const DetectorOptions& o, const PoseAt& pose, int frames, std::uint32_t seed,
+                               Counts& all, Counts& ground) {
+  MovingPointDetector det(o);
+  RunSequence(det, StaticRoomAround(), SpinningLidar(), 10.0, frames, pose, seed,
               [&](int, double t, const Frame& f, const FrameLabels& labels) {
                 if (t < 1.0) return;
                 for (std::size_t i = 0; i < f.points.size(); ++i) {
@@ -1994,6 +1999,13 @@ void RunSpinningLidarThroughTheRoom(Counts& all, Counts& ground) {
                   if (f.truth[i] == kGround) Add(ground, labels, i);
                 }
               });
+}
+
+// The sensor drives along y = 1.8 m (clear of the crates) at 1 m/s.
+void RunSpinningLidarThroughTheRoom(Counts& all, Counts& ground,
+                                    const DetectorOptions& o = DetectorOptions::Preset("spinning_lidar")) {
+  const PoseAt pose = [](double t) { return Pose::FromXyzRpy({t - 2.0, 1.8, 1.0}, 0.0, 0.0, 0.1 * t); };
+  RunSpinningLidarInTheRoom(o, pose, 16, 131, all, ground);
 }
 
 TEST(DetectorStaticWorld, SpinningLidarDrivingThroughAStaticRoomFrameOutIsClean) {
@@ -2008,18 +2020,34 @@ TEST(DetectorStaticWorld, SpinningLidarDrivingThroughAStaticRoomFrameOutIsClean)
 }
 
 TEST(DetectorStaticWorld, SpinningLidarDrivingThroughAStaticRoomPointOutIsClean) {
-  // Known weakness (reported, not fixed here): with the spinning_lidar preset (one 1-degree
-  // row per line, 15 single-frame images) a sensor translating at 1 m/s gets about 1 % of its
-  // points labelled dynamic by test 1 at point-out level, nearly all on the grazing ground of
-  // the farthest ground lines (-5 to -7 degrees, 8-11 m): vertical parallax moves a ground point
-  // into the row of the next line up, whose ground lies more than enter_max_m farther and
-  // outside map_cons_depth1_m. Frame-out removes them (the test above).
-  GTEST_SKIP() << "known weakness: spinning_lidar point-out ground false positives under translation";
+  if (kSlowBuild) GTEST_SKIP() << kOptimizedOnly;
   Counts all;
   Counts ground;
   RunSpinningLidarThroughTheRoom(all, ground);
   SCOPED_TRACE(Report("all: " + Describe(all) + "; ground: " + Describe(ground)));
   EXPECT_LT(all.PointRate(), 1e-3);
+}
+
+TEST(DetectorStaticWorld, DepthInterpolationKeepsTheGroundBetweenLidarLinesStatic) {
+  if (kSlowBuild) GTEST_SKIP() << kOptimizedOnly;
+  // The reference's images (15 of one sweep each) and no free space, so that only the ground's
+  // parallax is at play: at the farthest ground lines (-5 to -7 degrees, 8-11 m) it moves a
+  // ground point into the row of the next line up, whose ground lies farther than enter_max_m
+  // and map_cons_depth1_m. Interpolated between the two lines, the ground lies at its range.
+  DetectorOptions o = DetectorOptions::Preset("spinning_lidar");
+  o.max_depth_images = 15;
+  o.depth_image_dur_s = 0.1;
+  Counts all[2];
+  Counts ground[2];
+  for (int interp = 0; interp < 2; ++interp) {
+    o.interp_half_px1 = interp;
+    RunSpinningLidarThroughTheRoom(all[interp], ground[interp], o);
+  }
+  SCOPED_TRACE(Report("without: " + Describe(ground[0]) + "; with: " + Describe(ground[1])));
+  ASSERT_GT(ground[1].points, 50000);
+  EXPECT_GT(ground[0].PointRate(), 1e-2);  // measured: 2,404 of 95,470
+  EXPECT_LT(ground[1].PointRate(), 1e-3);  // measured: 5
+  EXPECT_LT(all[1].PointRate(), 1e-3);
 }
 
 TEST(DetectorPresets, SpinningLidarFindsABallCrossingInFrontOfAWall) {

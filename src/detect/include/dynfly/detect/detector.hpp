@@ -28,7 +28,9 @@
 //     were taken over depth_image_dur_s). The image votes if p occludes it and is not
 //     consistent with its static map (a static point within the angular window
 //     max(map_cons_dis1_m / d, map_cons_rad1) and within map_cons_depth1_m +
-//     map_cons_depth1_per_m * d in range). Dynamic with at least
+//     map_cons_depth1_per_m * d in range; with interp_half_px1 > 0, or the static surface
+//     interpolated at p's direction from three static neighbours near its range). Dynamic with
+//     at least
 //     occluded_map_thr1 votes, or free_votes1 votes of images whose background there is free
 //     space only. With static_persist_s > 0, a static point beyond the 3x3 pixels around p
 //     supports only if its surface had been seen that long at its place when captured
@@ -72,7 +74,8 @@
 // the tests (windowed searches only for the few candidates that pass the cheap checks),
 // O(n + pixels) insertion (a pixel's few points of a frame sorted by range), O(points +
 // pixels) per image when it closes (its packing), O(n * clusters) frame-out. Memory:
-// max_depth_images * (pixels * 25 bytes + max_points_per_image * 32 bytes) fixed at
+// max_depth_images * (pixels * 25 bytes + max_points_per_image * 32 bytes, 34 with the depth
+// interpolation) fixed at
 // construction, plus each image's packed arrays (allocated at its first closing) and the
 // buffered frames (docs/detect.md, "Memory").
 #pragma once
@@ -159,6 +162,18 @@ struct DetectorOptions {
   double map_cons_depth1_per_m = 0.0;
   double map_cons_rad1 = 0.01;         // minimum angular half window; reference map_cons_hor_thr1
   double map_cons_dis1_m = 0.2;        // window half width as a metric size at the point's range; reference map_cons_hor_dis1
+  // Test 1: the spec's optional barycentric depth interpolation (ours in detail; 0: off). Where
+  // the windowed check finds no static point near the point's range, the point is consistent
+  // still when the static surface interpolated at its direction lies within interp_depth1_m +
+  // interp_depth1_per_m * d of it: the triangle of static points (of the nearest one in each
+  // quadrant around the point within interp_half_px1 pixels) that holds its direction, its
+  // three ranges spanning at most interp_span1 * d. A grazing surface sampled in sparse rows
+  // (a spinning LiDAR's ground, one image row per line) lies between two rows' ranges, farther
+  // from either than the tolerance of the windowed check.
+  int interp_half_px1 = 0;
+  double interp_depth1_m = 0.2;
+  double interp_depth1_per_m = 0.02;
+  double interp_span1 = 0.3;
   // Test 2: moving away along the beam.
   double v_min2_mps = 0.5;             // reference v_min_thr2
   double acc2_mps2 = 7.0;              // range-rate change allowed per second between links; reference acc_thr2
@@ -277,6 +292,13 @@ struct DetectorOptions {
       "test 1: growth of the consistency range tolerance with range");
     v("map_cons_rad1", s.map_cons_rad1, "rad", "test 1: static-map consistency minimum half window");
     v("map_cons_dis1_m", s.map_cons_dis1_m, "m", "test 1: static-map consistency half window as a size at the range");
+    v("interp_half_px1", s.interp_half_px1, "px",
+      "test 1: depth interpolation between static neighbours within this many pixels; 0: off");
+    v("interp_depth1_m", s.interp_depth1_m, "m", "test 1: interpolated depth tolerance");
+    v("interp_depth1_per_m", s.interp_depth1_per_m, "m/m",
+      "test 1: growth of the interpolated depth tolerance with range");
+    v("interp_span1", s.interp_span1, "-",
+      "test 1: largest range span of an interpolating triangle, as a fraction of the range");
     v("v_min2_mps", s.v_min2_mps, "m/s", "test 2: slowest receding speed detected");
     v("acc2_mps2", s.acc2_mps2, "m/s^2", "test 2: range-rate change allowed between links");
     v("occ_depth2_m", s.occ_depth2_m, "m", "test 2: cap of the occlusion margin");
