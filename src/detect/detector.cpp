@@ -472,21 +472,25 @@ DetectorOptions DetectorOptions::Preset(const std::string& name) {
   if (name == "spinning_lidar") {
     // The simulated 32-line unit: 0.2 deg columns (3.5 mrad), lines 1 deg apart over -16..15 deg,
     // 10 Hz. Columns 2x the azimuth step; one row per line (finer rows would be empty between
-    // lines); reference 64-line config: 15 images of one frame each, 5 points per pixel. Test
-    // 1's depth interpolation between the lines (docs/detect.md).
-    o.max_depth_images = 15;
-    o.depth_image_dur_s = 0.1;
+    // lines); 5 points per pixel, as the reference's 64-line config. Measured on flown
+    // forest_dynamic recordings with this unit (docs/detect.md): on a flying vehicle the
+    // reference's 15 images of one sweep each, with empty pixels as free space, labelled 9-11 %
+    // of the static points moving. A sweep turns with the vehicle, so its de-skewed lines leave
+    // strips of its nominal field of view unsampled (at the seam, at the top and bottom edges),
+    // which are not free space. Hence images of 4 sweeps, no free-space evidence, and the
+    // depth interpolation between lines.
+    o.max_depth_images = 5;
+    o.depth_image_dur_s = 0.4;
     o.hor_res_rad = 0.007;
     o.ver_res_rad = 0.0175;
     o.el_min_deg = -18.0;
     o.el_max_deg = 17.0;
     o.max_pixel_points = 5;
-    o.max_points_per_image = 80000;
+    o.max_points_per_image = 160000;  // 900 x 35 pixels x 5
     o.trust_ratio = 0.3;
-    o.free_space_range_m = 60.0;
-    o.free_el_min_deg = -16.0;
-    o.free_el_max_deg = 15.0;
     o.interp_half_px1 = 1;
+    o.free_el_min_deg = -16.0;  // the unit's view, should free space be turned on
+    o.free_el_max_deg = 15.0;
     return o;
   }
   throw Error("unknown detector preset '" + name + "' (known: mid360, depth_camera, spinning_lidar)");

@@ -2050,9 +2050,30 @@ TEST(DetectorStaticWorld, DepthInterpolationKeepsTheGroundBetweenLidarLinesStati
   EXPECT_LT(all[1].PointRate(), 1e-3);
 }
 
+TEST(DetectorStaticWorld, SpinningLidarFlyingThroughAStaticRoomIsClean) {
+  if (kSlowBuild) GTEST_SKIP() << kOptimizedOnly;
+  // The unit on a flying vehicle: 2.5 m/s along y = 1.8 m, yawing at 0.8 rad/s, pitching and
+  // rolling by up to 8.6 and 5.7 degrees at 1 and 0.8 Hz (up to 0.94 rad/s). Each column of a
+  // sweep is cast from the pose of its own time and the frame de-skewed, so the lines wander
+  // across the image rows and leave strips of the nominal view unsampled. Measured: the
+  // reference's 15 images of one sweep, with free space to 60 m, labelled 6,871 of 934,646
+  // points moving at point-out level; this preset 10.
+  Counts all;
+  Counts ground;
+  const PoseAt pose = [](double t) {
+    return Pose::FromXyzRpy({2.5 * t - 4.0, 1.8, 1.5}, 0.1 * std::sin(2.0 * std::numbers::pi * 0.8 * t),
+                            0.15 * std::sin(2.0 * std::numbers::pi * t), 0.8 * t);
+  };
+  RunSpinningLidarInTheRoom(DetectorOptions::Preset("spinning_lidar"), pose, 30, 137, all, ground);
+  SCOPED_TRACE(Report("all: " + Describe(all) + "; ground: " + Describe(ground)));
+  ASSERT_GT(all.points, 500000);
+  EXPECT_LT(all.FrameRate(), 1e-3);
+  EXPECT_LT(all.PointRate(), 1e-3);
+}
+
 TEST(DetectorPresets, SpinningLidarFindsABallCrossingInFrontOfAWall) {
   // The front +-20 degrees of the 32-line unit (static, so the rest of its circle stays out of
-  // play) with the spinning_lidar preset: 15 single-frame images, 5 points per pixel.
+  // play) with the spinning_lidar preset: 5 images of 4 sweeps, 5 points per pixel.
   Scene scene;
   scene.objects.push_back(Box(1, {7.25, 0.0, 1.5}, {0.25, 8.0, 1.5}));
   scene.objects.push_back(Sphere(2, {4.0, -4.5, 1.0}, 0.4, {0.0, 3.0, 0.0}));
