@@ -5,6 +5,7 @@
 #include <map>
 #include <nlohmann/json.hpp>
 
+#include "dynfly/bench/trial.hpp"
 #include "dynfly/core/stats.hpp"
 #include "dynfly/core/time.hpp"
 #include "dynfly/io/sequence.hpp"
@@ -23,8 +24,11 @@ MovingScore Score(std::uint64_t tp, std::uint64_t fp, std::uint64_t fn) {
   return s;
 }
 
-std::string PresetOfSequence(const std::string& sequence_dir) {
-  const std::string path = (std::filesystem::path(sequence_dir) / "sequence.json").string();
+namespace {
+
+// The sequence's sequence.json and its path; throws naming the file.
+nlohmann::json ReadSequenceJson(const std::string& sequence_dir, std::string& path) {
+  path = (std::filesystem::path(sequence_dir) / "sequence.json").string();
   std::ifstream in(path);
   if (!in) throw Error(path + ": not found; give the detector preset with --preset");
   nlohmann::json j;
@@ -34,7 +38,41 @@ std::string PresetOfSequence(const std::string& sequence_dir) {
     throw Error(path + ": not valid JSON (" + e.what() + ")");
   }
   if (!j.contains("sensor") || !j["sensor"].is_string()) throw Error(path + ": no \"sensor\" string; give --preset");
-  return j["sensor"].get<std::string>();
+  return j;
+}
+
+// j[key] as two numbers, or throws naming the file and the key.
+void ReadPair(const nlohmann::json& j, const char* key, const std::string& path, double& a, double& b) {
+  const nlohmann::json& v = j[key];
+  if (!v.is_array() || v.size() != 2 || !v[0].is_number() || !v[1].is_number()) {
+    throw Error(path + ": \"" + key + "\" must be an array of two numbers");
+  }
+  a = v[0].get<double>();
+  b = v[1].get<double>();
+}
+
+}  // namespace
+
+std::string PresetOfSequence(const std::string& sequence_dir) {
+  std::string path;
+  return ReadSequenceJson(sequence_dir, path)["sensor"].get<std::string>();
+}
+
+detect::DetectorOptions DetectorOptionsOfSequence(const std::string& sequence_dir, const std::string& preset) {
+  if (preset != "auto") return detect::DetectorOptions::Preset(preset);
+  std::string path;
+  const nlohmann::json j = ReadSequenceJson(sequence_dir, path);
+  const std::string type = j["sensor"].get<std::string>();
+  detect::DetectorOptions::Preset(type);  // throws naming an unknown sensor
+  sim::SensorOptions sensor = sim::SensorOptions::Preset(type);
+  if (j.contains("sensor_range_m")) ReadPair(j, "sensor_range_m", path, sensor.min_range_m, sensor.max_range_m);
+  if (j.contains("sensor_fov_deg")) ReadPair(j, "sensor_fov_deg", path, sensor.hfov_deg, sensor.vfov_deg);
+  if (j.contains("sensor_elevation_deg")) {
+    ReadPair(j, "sensor_elevation_deg", path, sensor.elevation_min_deg, sensor.elevation_max_deg);
+  }
+  const Status s = sensor.Validate();
+  if (!s.ok()) throw Error(path + ": sensor: " + s.message());
+  return DetectorOptionsFor(sensor);
 }
 
 DetectEvalResult EvaluateDetection(const std::string& sequence_dir, const DetectEvalOptions& options) {
@@ -46,7 +84,7 @@ DetectEvalResult EvaluateDetection(const std::string& sequence_dir, const Detect
   DetectEvalResult res;
   res.preset = options.preset == "auto" ? PresetOfSequence(sequence_dir) : options.preset;
   res.mode = options.mode;
-  detect::DetectorOptions detector_options = detect::DetectorOptions::Preset(res.preset);
+  detect::DetectorOptions detector_options = DetectorOptionsOfSequence(sequence_dir, options.preset);
   for (const std::string& o : options.overrides) SetField(detector_options, o);
   detect::MovingPointDetector detector(detector_options);
   const bool frame_mode = options.mode == "frame";

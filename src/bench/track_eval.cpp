@@ -58,8 +58,7 @@ TrackEvalResult EvaluateTracking(const std::string& sequence_dir, const TrackEva
   detect::FrameLabels detected;
   // The sensor's preset gives the detector (with detector labels) and the field of view that
   // tells the tracker which clusters the border of the view cuts.
-  const std::string preset = options.detector_preset == "auto" ? PresetOfSequence(sequence_dir) : options.detector_preset;
-  const detect::DetectorOptions sensor_options = detect::DetectorOptions::Preset(preset);
+  const detect::DetectorOptions sensor_options = DetectorOptionsOfSequence(sequence_dir, options.detector_preset);
   if (use_detector) detector = std::make_unique<detect::MovingPointDetector>(sensor_options);
   track::SensorView view;
   view.fov = options.sensor_view ? detect::SensorFieldOfView(sensor_options) : FieldOfView{};

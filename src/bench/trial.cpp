@@ -8,10 +8,33 @@
 
 namespace dynfly::bench {
 
+detect::DetectorOptions DetectorOptionsFor(const sim::SensorOptions& sensor) {
+  detect::DetectorOptions o = detect::DetectorOptions::Preset(sensor.type);
+  o.min_range_m = std::max(o.min_range_m, sensor.min_range_m);
+  o.max_range_m = std::max(o.max_range_m, sensor.max_range_m);
+  if (o.free_space_range_m > 0.0) o.free_space_range_m = sensor.max_range_m;
+  if (sensor.Type() == sim::SensorType::kDepthCamera) {
+    constexpr double kTurnMarginDeg = 12.0;  // the camera's yaw within an image's life
+    o.free_hfov_deg = sensor.hfov_deg;
+    o.free_vfov_deg = sensor.vfov_deg;
+    o.az_max_deg = std::min(0.5 * sensor.hfov_deg + kTurnMarginDeg, 180.0);
+    o.az_min_deg = -o.az_max_deg;
+    o.el_max_deg = std::min(0.5 * sensor.vfov_deg + kTurnMarginDeg, 90.0);
+    o.el_min_deg = -o.el_max_deg;
+  } else {
+    constexpr double kMarginDeg = 2.0;
+    o.free_el_min_deg = sensor.elevation_min_deg;
+    o.free_el_max_deg = sensor.elevation_max_deg;
+    o.el_min_deg = std::max(sensor.elevation_min_deg - kMarginDeg, -90.0);
+    o.el_max_deg = std::min(sensor.elevation_max_deg + kMarginDeg, 90.0);
+  }
+  return o;
+}
+
 system::NavigatorOptions NavigatorOptionsFor(const sim::Scene& scene, system::Planner planner) {
   system::NavigatorOptions o;
   o.planner = planner;
-  o.detector = detect::DetectorOptions::Preset(scene.sensor.type);
+  o.detector = DetectorOptionsFor(scene.sensor);
   // The flight box: the scene's bounds less a margin, and a band above the ground by the
   // vehicle's size (at most 4 m up: higher flights are not what the scenes are about).
   const Eigen::Vector3d margin = Eigen::Vector3d::Constant(0.5);

@@ -132,6 +132,13 @@ RecordSummary Record(const Scene& scene, const RecordOptions& options) {
   meta["duration_s"] = duration;
   meta["sensor"] = scene.sensor.type;
   meta["sensor_rate_hz"] = scene.sensor.rate_hz;
+  // The sensor's range and view, from which eval-detect fits its preset (docs/recording.md).
+  meta["sensor_range_m"] = {scene.sensor.min_range_m, scene.sensor.max_range_m};
+  if (scene.sensor.Type() == SensorType::kDepthCamera) {
+    meta["sensor_fov_deg"] = {scene.sensor.hfov_deg, scene.sensor.vfov_deg};
+  } else {
+    meta["sensor_elevation_deg"] = {scene.sensor.elevation_min_deg, scene.sensor.elevation_max_deg};
+  }
   meta["rays_per_frame"] = scene.sensor.RaysPerFrame();
   meta["frames"] = summary.frames;
   meta["points"] = summary.points;

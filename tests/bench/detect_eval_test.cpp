@@ -2,10 +2,11 @@
 // --set, and docs/detect.md kept complete.
 #include <gtest/gtest.h>
 
+#include <unistd.h>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <sstream>
-#include <unistd.h>
 
 #include "dynfly/bench/detect_eval.hpp"
 #include "dynfly/bench/track_eval.hpp"
@@ -169,6 +170,95 @@ TEST(TrackEvalTest, AThrownBallIsPredictedInFreeFall) {
   EXPECT_LT(fall.max_m, 0.4);
   ASSERT_TRUE(r.prediction_error.count("recovering"));
   EXPECT_GE(r.prediction_error.at("recovering").at("0.5").count, 5u);
+}
+
+// Every field of a detector preset as text, by key.
+std::map<std::string, std::string> Fields(const detect::DetectorOptions& o) {
+  std::map<std::string, std::string> m;
+  for (const FieldDoc& f : DocumentFields(o)) m[f.key] = f.default_value;
+  return m;
+}
+
+TEST(DetectorOptionsForTest, TheSimulatedSensorsDefaultsGiveThePresetsAsTheyAre) {
+  for (const std::string& type : detect::DetectorOptions::PresetNames()) {
+    SCOPED_TRACE(type);
+    EXPECT_EQ(Fields(DetectorOptionsFor(sim::SensorOptions::Preset(type))),
+              Fields(detect::DetectorOptions::Preset(type)));
+  }
+}
+
+TEST(DetectorOptionsForTest, TheViewAndRangesFollowTheSensor) {
+  sim::SensorOptions lidar = sim::SensorOptions::Preset("mid360");
+  lidar.max_range_m = 20.0;
+  lidar.min_range_m = 0.5;
+  lidar.elevation_min_deg = -15.0;
+  lidar.elevation_max_deg = 89.0;
+  const detect::DetectorOptions l = DetectorOptionsFor(lidar);
+  EXPECT_EQ(l.free_space_range_m, 20.0);  // an empty pixel is free space only out to 20 m
+  EXPECT_EQ(l.max_range_m, 60.0);         // the preset's limit is wider: kept
+  EXPECT_EQ(l.min_range_m, 0.5);          // the sensor's blind zone is larger: taken
+  EXPECT_EQ(l.free_el_min_deg, -15.0);
+  EXPECT_EQ(l.free_el_max_deg, 89.0);
+  EXPECT_EQ(l.el_min_deg, -17.0);
+  EXPECT_EQ(l.el_max_deg, 90.0);  // 89 + 2, clamped
+  EXPECT_TRUE(l.Validate().ok());
+
+  sim::SensorOptions camera = sim::SensorOptions::Preset("depth_camera");
+  camera.max_range_m = 16.0;
+  camera.hfov_deg = 100.0;
+  camera.vfov_deg = 70.0;
+  const detect::DetectorOptions c = DetectorOptionsFor(camera);
+  EXPECT_EQ(c.free_space_range_m, 16.0);
+  EXPECT_EQ(c.max_range_m, 16.0);
+  EXPECT_EQ(c.free_hfov_deg, 100.0);
+  EXPECT_EQ(c.free_vfov_deg, 70.0);
+  EXPECT_EQ(c.az_max_deg, 62.0);
+  EXPECT_EQ(c.az_min_deg, -62.0);
+  EXPECT_EQ(c.el_max_deg, 47.0);
+  EXPECT_TRUE(c.Validate().ok());
+
+  sim::SensorOptions spinning = sim::SensorOptions::Preset("spinning_lidar");
+  spinning.max_range_m = 100.0;
+  const detect::DetectorOptions s = DetectorOptionsFor(spinning);
+  EXPECT_EQ(s.free_space_range_m, 0.0);  // the preset uses no free space: it stays off
+  EXPECT_EQ(s.max_range_m, 100.0);
+}
+
+TEST(DetectorOptionsForTest, ASequenceGivesItsSensorsRangeAndView) {
+  const fs::path dir = fs::temp_directory_path() / ("dynfly_sensor_json_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const auto write = [&](const std::string& text) { std::ofstream(dir / "sequence.json") << text; };
+  // Recorded with a 20 m Mid-360 (the recording writes these keys).
+  write(R"({"sensor": "mid360", "sensor_range_m": [0.1, 20.0], "sensor_elevation_deg": [-7, 52]})");
+  EXPECT_EQ(DetectorOptionsOfSequence(dir.string(), "auto").free_space_range_m, 20.0);
+  EXPECT_EQ(DetectorOptionsOfSequence(dir.string(), "mid360").free_space_range_m, 40.0);  // a named preset as it is
+  // Without the keys (older recordings): the type's defaults, i.e. the preset.
+  write(R"({"sensor": "depth_camera"})");
+  EXPECT_EQ(Fields(DetectorOptionsOfSequence(dir.string(), "auto")),
+            Fields(detect::DetectorOptions::Preset("depth_camera")));
+  write(R"({"sensor": "depth_camera", "sensor_fov_deg": [100]})");
+  EXPECT_THROW(
+      {
+        try {
+          DetectorOptionsOfSequence(dir.string(), "auto");
+        } catch (const Error& e) {
+          EXPECT_NE(std::string(e.what()).find("sensor_fov_deg"), std::string::npos) << e.what();
+          throw;
+        }
+      },
+      Error);
+  write(R"({"sensor": "mid360", "sensor_range_m": [5.0, 1.0]})");  // min above max
+  EXPECT_THROW(DetectorOptionsOfSequence(dir.string(), "auto"), Error);
+  std::error_code ec;
+  fs::remove_all(dir, ec);
+}
+
+TEST(DetectEvalTest, TheRecordingWritesItsSensorsRangeAndView) {
+  std::ifstream in(Recording() + "/sequence.json");
+  std::stringstream text;
+  text << in.rdbuf();
+  EXPECT_NE(text.str().find("\"sensor_range_m\""), std::string::npos);
+  EXPECT_NE(text.str().find("\"sensor_fov_deg\""), std::string::npos);  // a depth camera
 }
 
 TEST(SetFieldTest, SetsEachTypeAndNamesBadInput) {

@@ -2071,6 +2071,35 @@ TEST(DetectorStaticWorld, SpinningLidarFlyingThroughAStaticRoomIsClean) {
   EXPECT_LT(all.PointRate(), 1e-3);
 }
 
+TEST(DetectorFreeSpace, FreeSpaceMustEndAtTheSensorsRange) {
+  if (kSlowBuild) GTEST_SKIP() << kOptimizedOnly;
+  // A LiDAR with a 20 m range flies at 3 m/s towards a wall 30 m ahead. Until the wall comes
+  // within 20 m its pixels are empty; as free space out to 40 m (the mid360 preset's, for the
+  // simulated unit's 40 m) they make the wall's first points occlude it. bench's
+  // DetectorOptionsFor sets free_space_range_m to the sensor's range.
+  Scene scene;
+  scene.objects.push_back(Box(1, {30.0, 0.0, 3.0}, {0.3, 15.0, 3.0}));
+  Sensor sensor = Lidar();
+  sensor.max_range_m = 20.0;
+  const PoseAt pose = [](double t) { return Pose::FromXyzRpy({3.0 * t, 0.0, 1.5}, 0.0, 0.0, 0.0); };
+  Counts wall[2];
+  for (int fitted = 0; fitted < 2; ++fitted) {
+    DetectorOptions o = LidarOptions();
+    o.free_space_range_m = fitted != 0 ? 20.0 : 40.0;
+    MovingPointDetector det(o);
+    RunSequence(det, scene, sensor, 10.0, 50, pose, 151, [&](int, double, const Frame& f, const FrameLabels& labels) {
+      for (std::size_t i = 0; i < f.points.size(); ++i) {
+        if (f.truth[i] == 1) Add(wall[fitted], labels, i);
+      }
+    });
+  }
+  SCOPED_TRACE(Report("free space to 40 m: " + Describe(wall[0]) + "; to 20 m: " + Describe(wall[1])));
+  ASSERT_GT(wall[1].points, 5000);
+  EXPECT_GT(wall[0].PointRate(), 0.01);
+  EXPECT_LT(wall[1].PointRate(), 1e-3);
+  EXPECT_LT(wall[1].FrameRate(), 1e-3);
+}
+
 TEST(DetectorPresets, SpinningLidarFindsABallCrossingInFrontOfAWall) {
   // The front +-20 degrees of the 32-line unit (static, so the rest of its circle stays out of
   // play) with the spinning_lidar preset: 5 images of 4 sweeps, 5 points per pixel.

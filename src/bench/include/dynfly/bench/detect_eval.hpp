@@ -64,6 +64,12 @@ DetectEvalResult EvaluateDetection(const std::string& sequence_dir, const Detect
 // The preset named in the sequence's sequence.json ("sensor"), or throws naming the file.
 std::string PresetOfSequence(const std::string& sequence_dir);
 
+// The detector options for a sequence: with preset "auto", DetectorOptionsFor (trial.hpp) its
+// sensor as sequence.json describes it (the type, and the range and view where the recording
+// wrote them: "sensor_range_m", "sensor_fov_deg" or "sensor_elevation_deg"; recordings from
+// before 2026-12-25 have the type's defaults); else the named preset as it is.
+detect::DetectorOptions DetectorOptionsOfSequence(const std::string& sequence_dir, const std::string& preset);
+
 MovingScore Score(std::uint64_t tp, std::uint64_t fp, std::uint64_t fn);
 
 }  // namespace dynfly::bench

@@ -34,8 +34,17 @@ struct TrialOptions {
   std::function<void(system::NavigatorOptions&)> configure;
 };
 
-// Navigator options for a scene: the detector preset of its sensor, the flight band and the
-// corridor box from its bounds, the reference speed, the vehicle's mass and limits.
+// The detector preset of a sensor's type, its view and ranges made the sensor's: free space at
+// its maximum range (where the preset uses free space), the free-space view its field of view
+// (a camera's, a LiDAR's elevation band), the depth images' view that field plus the preset's
+// margins (12 degrees a side for a camera, 2 for a LiDAR), and the detector's range limits
+// widened to the sensor's where they are narrower. The built-in presets are these for the
+// simulated sensors' defaults. Without it a Mid-360 set to 20 m would take the pixels left
+// empty by its shorter range for free space out to the preset's 40 m (docs/detect.md).
+detect::DetectorOptions DetectorOptionsFor(const sim::SensorOptions& sensor);
+
+// Navigator options for a scene: the detector of its sensor (DetectorOptionsFor), the flight
+// band and the corridor box from its bounds, the reference speed, the vehicle's mass and limits.
 system::NavigatorOptions NavigatorOptionsFor(const sim::Scene& scene, system::Planner planner);
 
 // Per-frame / per-tick samples of one stage [ms].
