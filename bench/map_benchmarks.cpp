@@ -129,6 +129,48 @@ void DynamicUpdate(benchmark::State& state) {
 }
 BENCHMARK(DynamicUpdate)->Unit(benchmark::kMicrosecond);
 
+// The window's slide as the robot moves: trunks (vertical columns of points every 0.25 m in z,
+// 0.1 m radius, on a 1.5 m grid) over the whole window, as a flight leaves them behind it,
+// inserted from 16 places across the window; then the robot moves 0.4 m along x (one slide: 4
+// cells of the window leave, 4 enter) and back. Timed: the two slides; the insertions that
+// refill the map between them are not.
+void Slide(benchmark::State& state) {
+  std::vector<Eigen::Vector3f> points;
+  for (double x = -9.75; x <= 9.75; x += 1.5) {
+    for (double y = -9.75; y <= 9.75; y += 1.5) {
+      for (double z = 0.25; z < 6.0; z += 0.25) {
+        for (int k = 0; k < 8; ++k) {
+          const double a = k * 0.785;
+          points.emplace_back(Eigen::Vector3d(x + 0.1 * std::cos(a), y + 0.1 * std::sin(a), z).cast<float>());
+        }
+      }
+    }
+  }
+  OccupancyMap map;
+  const Eigen::Vector3d home(0.05, 0.05, 3.05);
+  const Eigen::Vector3d away = home + Eigen::Vector3d(0.4, 0.0, 0.0);
+  map.SetRobotPosition(home);
+  std::size_t occupied = 0;
+  for (auto _ : state) {
+    state.PauseTiming();
+    occupied = 0;
+    for (double ox = -7.5; ox < 8.0; ox += 5.0) {
+      for (double oy = -7.5; oy < 8.0; oy += 5.0) {
+        map.InsertStaticPoints(Eigen::Vector3d(ox, oy, 2.05), points);
+        occupied += map.stats().cells_changed;
+      }
+    }
+    state.ResumeTiming();
+    map.SetRobotPosition(away);
+    map.SetRobotPosition(home);
+    benchmark::DoNotOptimize(map.stats().slides);
+  }
+  state.counters["slides"] = static_cast<double>(map.stats().slides);
+  state.counters["cells_changed"] = static_cast<double>(occupied);
+  state.counters["memory_MB"] = static_cast<double>(map.MemoryBytes()) / 1e6;
+}
+BENCHMARK(Slide)->Unit(benchmark::kMillisecond);
+
 void PointQuery(benchmark::State& state) {
   OccupancyMap map;
   map.SetRobotPosition({0.05, 0.05, 3.05});

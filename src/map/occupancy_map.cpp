@@ -36,6 +36,28 @@ void ForEach(const Box& b, F&& f) {
       for (int z = b.lo.z(); z < b.hi.z(); ++z) f(Eigen::Vector3i(x, y, z));
 }
 
+// Calls f(start, x, y, z, len) for each run of consecutive slots that box b (global cells,
+// within the window of first cell wmin and size n) covers along z: the run's first slot, the
+// global cell of its first slot and its length; per (x, y) column one run, or two where the
+// ring buffer wraps. tab: the window's per-axis offset tables (x, then y, then z).
+template <class F>
+void ForEachZRun(const Box& b, const Eigen::Vector3i& wmin, const Eigen::Vector3i& n, const std::uint32_t* tab, F&& f) {
+  if (b.Empty()) return;
+  const std::uint32_t* tab_x = tab;
+  const std::uint32_t* tab_y = tab + n.x();
+  const std::uint32_t* tab_z = tab_y + n.y();
+  const int len = b.hi.z() - b.lo.z();
+  const int lz0 = static_cast<int>(tab_z[b.lo.z() - wmin.z()]);
+  const int first = std::min(len, n.z() - lz0);  // slots before the wrap
+  for (int x = b.lo.x(); x < b.hi.x(); ++x) {
+    for (int y = b.lo.y(); y < b.hi.y(); ++y) {
+      const std::size_t base = tab_x[x - wmin.x()] + tab_y[y - wmin.y()];
+      f(base + static_cast<std::size_t>(lz0), x, y, b.lo.z(), first);
+      if (first < len) f(base, x, y, b.lo.z() + first, len - first);
+    }
+  }
+}
+
 // W_a minus W_b as three disjoint boxes (both windows of the same size).
 std::vector<Box> Difference(const Box& a, const Box& b) {
   Box keep{a.lo.cwiseMax(b.lo), a.hi.cwiseMin(b.hi)};
@@ -188,11 +210,11 @@ OccupancyMap::Range OccupancyMap::AxisRange(double a, double b, double c, double
 Status MapOptions::Validate() const {
   Status s = check::First(
       {check::InRange("resolution_m", resolution_m, 0.005, 10.0),
-       check::Positive("slide_threshold_m", slide_threshold_m), check::Positive("ray_range_m", ray_range_m),
-       check::InRange("p_hit", p_hit, 0.5001, 0.9999), check::InRange("p_miss", p_miss, 0.0001, 0.4999),
-       check::InRange("p_free", p_free, 0.0001, 0.4999), check::InRange("p_occ", p_occ, 0.5001, 0.9999),
-       check::InRange("ray_range_m", ray_range_m, 0.001, 1e4), check::InRange("p_min", p_min, 0.0001, 0.5),
-       check::InRange("p_max", p_max, 0.5, 0.9999), check::InRange("far_hit_range_m", far_hit_range_m, 0.0, 1e4),
+       check::Positive("slide_threshold_m", slide_threshold_m), check::InRange("p_hit", p_hit, 0.5001, 0.9999),
+       check::InRange("p_miss", p_miss, 0.0001, 0.4999), check::InRange("p_free", p_free, 0.0001, 0.4999),
+       check::InRange("p_occ", p_occ, 0.5001, 0.9999), check::InRange("ray_range_m", ray_range_m, 0.001, 1e4),
+       check::InRange("p_min", p_min, 0.0001, 0.5), check::InRange("p_max", p_max, 0.5, 0.9999),
+       check::InRange("far_hit_range_m", far_hit_range_m, 0.0, 1e4),
        check::NonNegative("inflation_radius_m", inflation_radius_m),
        check::NonNegative("speed_inflation_s", speed_inflation_s), check::NonNegative("horizon_s", horizon_s),
        check::NonNegative("unseen_trail_s", unseen_trail_s), check::NonNegative("unseen_after_s", unseen_after_s),
@@ -235,7 +257,6 @@ OccupancyMap::OccupancyMap(const MapOptions& options) : options_(options) {
   simd_walk_ = options_.simd_ray_walk && detail::HaveAvx512RayWalk();
   end_bits_.assign((cells + 63) / 64, 0);
   end_cut_bits_.assign((cells + 63) / 64, 0);
-  band_stamp_.assign(cells, 0);
   inv_res_ = 1.0 / options_.resolution_m;
   l_hit_ = Logit(options_.p_hit);
   l_miss_ = Logit(options_.p_miss);
@@ -279,8 +300,7 @@ std::size_t OccupancyMap::MemoryBytes() const {
   return log_odds_.capacity() * sizeof(float) + occupied_.capacity() + inflation_.capacity() * sizeof(std::uint16_t) +
          dynamic_.capacity() + (touched_bits_.capacity() + hit_bits_.capacity()) * sizeof(std::uint32_t) +
          (end_bits_.capacity() + end_cut_bits_.capacity()) * sizeof(std::uint64_t) +
-         (band_stamp_.capacity() + misses_.capacity() + ends_.capacity() + far_hits_.capacity()) *
-             sizeof(std::uint32_t) +
+         (misses_.capacity() + ends_.capacity() + far_hits_.capacity()) * sizeof(std::uint32_t) +
          marked_.capacity() * sizeof(Run) +
          (ray_end_[0].capacity() + ray_end_[1].capacity() + ray_end_[2].capacity() + sorted_end_[0].capacity() +
           sorted_end_[1].capacity() + sorted_end_[2].capacity()) *
@@ -383,6 +403,10 @@ Status OccupancyMap::SetRobotPosition(const Eigen::Vector3d& p_W) {
 void OccupancyMap::SetOccupied(const Cell& c, std::size_t li, bool occupied) {
   occupied_[li] = occupied ? 1 : 0;
   const std::uint16_t delta = occupied ? 1 : static_cast<std::uint16_t>(0xFFFF);  // +1 or -1 modulo 2^16
+  AddKernel(c, delta, Eigen::Vector3i::Zero(), n_);
+}
+
+void OccupancyMap::AddKernel(const Cell& c, std::uint16_t delta, const Eigen::Vector3i& lo, const Eigen::Vector3i& hi) {
   const Eigen::Vector3i u = c - window_min_;
   const int nx = n_.x();
   const int ny = n_.y();
@@ -395,12 +419,9 @@ void OccupancyMap::SetOccupied(const Cell& c, std::size_t li, bool occupied) {
   for (const KernelRun& k : kernel_runs_) {
     const int ux = u.x() + k.dx;
     const int uy = u.y() + k.dy;
-    if (static_cast<unsigned>(ux) >= static_cast<unsigned>(nx) ||
-        static_cast<unsigned>(uy) >= static_cast<unsigned>(ny)) {
-      continue;  // outside the window
-    }
-    const int z0 = std::max(u.z() + k.z0, 0);
-    const int z1 = std::min(u.z() + k.z0 + k.len, nz);  // exclusive
+    if (ux < lo.x() || ux >= hi.x() || uy < lo.y() || uy >= hi.y()) continue;  // outside the box
+    const int z0 = std::max(u.z() + k.z0, lo.z());
+    const int z1 = std::min(u.z() + k.z0 + k.len, hi.z());  // exclusive
     if (z0 >= z1) continue;
     std::uint16_t* col = inflation + tab_x[ux] + tab_y[uy];
     const int lz0 = static_cast<int>(tab_z[z0]);
@@ -424,41 +445,56 @@ void OccupancyMap::Slide(const Cell& new_min) {
     SetWindowMin(new_min);
     return;
   }
-  const std::vector<Box> leaving = Difference(old_w, new_w);
-  // A: occupied cells that leave stop inflating the cells that stay.
-  for (const Box& b : leaving) {
-    ForEach(b, [&](const Cell& c) {
-      if (!occupied_[Local(c)]) return;
-      for (const Eigen::Vector3i& k : kernel_) {
-        const Cell nb = c + k;
-        if (keep.Contains(nb)) --inflation_[Local(nb)];
+  // The occupied cells of box b (within the current window), by z runs: f(cell).
+  const auto for_each_occupied = [&](const Box& b, auto&& f) {
+    ForEachZRun(b, window_min_, n_, axis_table_.data(), [&](std::size_t start, int x, int y, int z, int len) {
+      const std::uint8_t* occ = occupied_.data() + start;
+      for (int i = 0; i < len; ++i) {
+        if (i + 8 <= len) {  // eight empty cells at a time
+          std::uint64_t word;
+          std::memcpy(&word, occ + i, 8);
+          if (word == 0) {
+            i += 7;
+            continue;
+          }
+        }
+        if (occ[i] != 0) f(Cell(x, y, z + i));
       }
     });
+  };
+  // Window-relative bounds of a box of the current window, for AddKernel.
+  const auto rel = [&](const Box& b) { return std::make_pair(b.lo - window_min_, b.hi - window_min_); };
+  const std::vector<Box> leaving = Difference(old_w, new_w);
+  // A: occupied cells that leave stop inflating the cells that stay.
+  const auto [keep_lo, keep_hi] = rel(keep);
+  for (const Box& b : leaving) {
+    for_each_occupied(b, [&](const Cell& c) { AddKernel(c, static_cast<std::uint16_t>(0xFFFF), keep_lo, keep_hi); });
   }
   // B: their slots become the entering cells: unknown, uninflated, not dynamic.
   for (const Box& b : leaving) {
-    ForEach(b, [&](const Cell& c) {
-      const std::size_t li = Local(c);
-      log_odds_[li] = 0.0F;
-      occupied_[li] = 0;
-      inflation_[li] = 0;
-      dynamic_[li] = 0;
+    ForEachZRun(b, window_min_, n_, axis_table_.data(), [&](std::size_t start, int, int, int, int len) {
+      std::fill_n(log_odds_.begin() + static_cast<std::ptrdiff_t>(start), len, 0.0F);
+      std::fill_n(occupied_.begin() + static_cast<std::ptrdiff_t>(start), len, 0);
+      std::fill_n(inflation_.begin() + static_cast<std::ptrdiff_t>(start), len, 0);
+      std::fill_n(dynamic_.begin() + static_cast<std::ptrdiff_t>(start), len, 0);
     });
   }
   SetWindowMin(new_min);
-  // C: occupied cells that stay inflate the entering cells near them (each counted once).
+  // C: occupied cells that stay inflate the entering cells near them. They lie within r cells
+  // (per axis) of the entering cells: outside keep less r on each side the window moved to,
+  // which Difference cuts into disjoint boxes, so each is visited once; each entering box
+  // takes its part of the kernel.
   const int r = kernel_.empty() ? 0 : kernel_.back().x();
-  ++batch_;
-  for (const Box& e : Difference(new_w, old_w)) {
-    const Box band{(e.lo.array() - r).matrix().cwiseMax(keep.lo), (e.hi.array() + r).matrix().cwiseMin(keep.hi)};
-    ForEach(band, [&](const Cell& c) {
-      const std::size_t li = Local(c);
-      if (!occupied_[li] || band_stamp_[li] == batch_) return;
-      band_stamp_[li] = batch_;
-      for (const Eigen::Vector3i& k : kernel_) {
-        const Cell nb = c + k;
-        if (new_w.Contains(nb) && !old_w.Contains(nb)) ++inflation_[Local(nb)];
-      }
+  Box inner = keep;
+  for (int a = 0; a < 3; ++a) {
+    if (new_w.hi[a] > old_w.hi[a]) inner.hi[a] -= r;
+    if (new_w.lo[a] < old_w.lo[a]) inner.lo[a] += r;
+  }
+  std::vector<std::pair<Eigen::Vector3i, Eigen::Vector3i>> entering;
+  for (const Box& e : Difference(new_w, old_w)) entering.push_back(rel(e));
+  for (const Box& band : Difference(keep, inner)) {
+    for_each_occupied(band, [&](const Cell& c) {
+      for (const auto& [lo, hi] : entering) AddKernel(c, 1, lo, hi);
     });
   }
 }

@@ -187,6 +187,9 @@ class OccupancyMap {
   template <class BlockedFn>
   bool Walk(const Eigen::Vector3d& a_W, const Eigen::Vector3d& b_W, UnknownIs unknown, BlockedFn blocked) const;
   void SetOccupied(const Cell& c, std::size_t li, bool occupied);
+  // Adds delta (modulo 2^16) to the inflation count of the cells of c's inflation kernel
+  // within [lo, hi) (window-relative cells). O(kernel cells).
+  void AddKernel(const Cell& c, std::uint16_t delta, const Eigen::Vector3i& lo, const Eigen::Vector3i& hi);
   void Slide(const Cell& new_min);
   void SetWindowMin(const Cell& c);
   void MarkSweep(const TrackedObstacle& track, double t_now_s);
@@ -232,8 +235,6 @@ class OccupancyMap {
   bool simd_walk_ = false;
   // Walks the batch's rays one by one into the same output as the packet walker.
   void WalkScalar(const float o[3], const int u0[3], std::uint32_t li0, std::size_t n_rays, detail::WalkOutput& out);
-  std::vector<std::uint32_t> band_stamp_;  // visit marks while sliding
-  std::uint32_t batch_ = 0;
   Eigen::Vector3i window_min_local_;       // local index of window_min_, per axis
   std::vector<std::uint32_t> misses_;      // every cell touched by the current batch, once (the walkers list them)
   std::vector<std::uint32_t> axis_table_;  // per-axis local offsets of the window-relative coordinate
