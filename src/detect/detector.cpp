@@ -111,12 +111,19 @@ struct Projection {
     const bool ok = (range > 1e-6F) & (row >= 0) & (row < height) & (col >= 0) & (col < width);
     return ok ? row * width + col : -1;
   }
-  // The place of p_I in pixel units as PixelOf computes it, before the floor and the wrap: its
-  // pixel's column and row plus their fractions.
-  void SubPixelOf(float x, float y, float z, float& col_f, float& row_f) const {
-    const float rho2 = x * x + y * y;
-    col_f = (FastAtan2(y, x) - az_min) * inv_hres;
-    row_f = (FastAtan2(z, std::sqrt(rho2)) - el_min) * inv_vres;
+  // Where within pixel `pixel` (PixelOf's for p_A) the point p_A lies: the fractions of a
+  // column and of a row, in [0, 1), for p_I = R_IA p_A + t_IA computed as ProjectPoints does (so
+  // the fractions belong to that pixel; they are clamped to it should rounding differ).
+  void SubPixelOf(const Eigen::Matrix3f& R, const Eigen::Vector3f& t, float ax, float ay, float az, std::int32_t pixel,
+                  float& frac_col, float& frac_row) const {
+    const float x = R(0, 0) * ax + R(0, 1) * ay + R(0, 2) * az + t.x();
+    const float y = R(1, 0) * ax + R(1, 1) * ay + R(1, 2) * az + t.y();
+    const float z = R(2, 0) * ax + R(2, 1) * ay + R(2, 2) * az + t.z();
+    const float col_f = (FastAtan2(y, x) - az_min) * inv_hres;
+    const float row_f = (FastAtan2(z, std::sqrt(x * x + y * y)) - el_min) * inv_vres;
+    constexpr float kBelowOne = 1.0F - 1.0F / 1024.0F;
+    frac_col = std::clamp(col_f - static_cast<float>(pixel % width), 0.0F, kBelowOne);
+    frac_row = std::clamp(row_f - static_cast<float>(pixel / width), 0.0F, kBelowOne);
   }
 };
 
@@ -683,6 +690,9 @@ float InterpolatedStaticRange(const ImageGeometry& geo, const DepthImage& img, i
     float range = 0.0F;
   };
   Corner corners[4];  // by quadrant: bit 0 right of the direction, bit 1 above it
+  // With a full circle the last column is narrower than the others (the circle is not a whole
+  // number of columns): offsets across the seam wrap by the circle's width in columns.
+  const float circle = 2.0F * std::numbers::pi_v<float> * geo.inv_hres;
   geo.ForWindow(col, row, half, half, [&](int i) {
     const auto ui = static_cast<std::size_t>(i);
     if (img.cells[ui].static_min == kInf) return false;  // no static point
@@ -690,11 +700,14 @@ float InterpolatedStaticRange(const ImageGeometry& geo, const DepthImage& img, i
     if (geo.wrap) dcol = dcol > geo.width / 2 ? dcol - geo.width : (dcol < -geo.width / 2 ? dcol + geo.width : dcol);
     const int drow = i / geo.width - row;
     const bool near = std::abs(dcol) <= 1 && std::abs(drow) <= 1;
+    const int raw_dcol = i % geo.width - col;
     for (std::int32_t k = img.cells[ui].head; k >= 0; k = img.points[static_cast<std::size_t>(k)].next) {
       const StoredPoint& q = img.points[static_cast<std::size_t>(k)];
       if (q.state != kStatic || (persistent_beyond_3x3 && !near && q.persistent == 0)) continue;
       const unsigned sub = img.subpixel[static_cast<std::size_t>(k)];
-      const float x = (static_cast<float>(dcol) + FractionOf(sub >> 8) - fc) * geo.hres;
+      float dx = static_cast<float>(raw_dcol) + FractionOf(sub >> 8) - fc;  // columns
+      if (geo.wrap) dx = dx > 0.5F * circle ? dx - circle : (dx < -0.5F * circle ? dx + circle : dx);
+      const float x = dx * geo.hres;
       const float y = (static_cast<float>(drow) + FractionOf(sub & 255U) - fr) * geo.vres;
       Corner& c = corners[(x >= 0.0F ? 1 : 0) + (y >= 0.0F ? 2 : 0)];
       const float dist2 = x * x + y * y;
@@ -705,27 +718,27 @@ float InterpolatedStaticRange(const ImageGeometry& geo, const DepthImage& img, i
   float best_perimeter = kInf;
   float best_range = std::numeric_limits<float>::quiet_NaN();
   const auto side = [](const Corner& a, const Corner& b) { return std::hypot(a.x - b.x, a.y - b.y); };
-  for (int a = 0; a < 4; ++a) {
-    for (int b = a + 1; b < 4; ++b) {
-      for (int c = b + 1; c < 4; ++c) {
-        const Corner& A = corners[a];
-        const Corner& B = corners[b];
-        const Corner& C = corners[c];
-        if (A.dist2 == kInf || B.dist2 == kInf || C.dist2 == kInf) continue;
-        if (std::max({A.range, B.range, C.range}) - std::min({A.range, B.range, C.range}) > max_span) continue;
-        const float perimeter = side(A, B) + side(B, C) + side(C, A);
-        const float det = (B.x - A.x) * (C.y - A.y) - (C.x - A.x) * (B.y - A.y);
+  for (int i = 0; i < 4; ++i) {
+    for (int j = i + 1; j < 4; ++j) {
+      for (int k = j + 1; k < 4; ++k) {
+        const Corner& a = corners[i];
+        const Corner& b = corners[j];
+        const Corner& c = corners[k];
+        if (a.dist2 == kInf || b.dist2 == kInf || c.dist2 == kInf) continue;
+        if (std::max({a.range, b.range, c.range}) - std::min({a.range, b.range, c.range}) > max_span) continue;
+        const float perimeter = side(a, b) + side(b, c) + side(c, a);
+        const float det = (b.x - a.x) * (c.y - a.y) - (c.x - a.x) * (b.y - a.y);
         // Nearly collinear corners (twice the area below 1e-3 of the perimeter squared) hold no
         // direction reliably.
         if (std::fabs(det) <= 1e-3F * perimeter * perimeter || perimeter >= best_perimeter) continue;
         // The direction is the origin of the offsets.
-        const float wb = ((-A.x) * (C.y - A.y) - (C.x - A.x) * (-A.y)) / det;
-        const float wc = ((B.x - A.x) * (-A.y) - (-A.x) * (B.y - A.y)) / det;
+        const float wb = ((-a.x) * (c.y - a.y) - (c.x - a.x) * (-a.y)) / det;
+        const float wc = ((b.x - a.x) * (-a.y) - (-a.x) * (b.y - a.y)) / det;
         const float wa = 1.0F - wb - wc;
         constexpr float kEdge = -1e-4F;  // on an edge counts as inside
         if (wa < kEdge || wb < kEdge || wc < kEdge) continue;
         best_perimeter = perimeter;
-        best_range = wa * A.range + wb * B.range + wc * C.range;
+        best_range = wa * a.range + wb * b.range + wc * c.range;
       }
     }
   }
@@ -1195,13 +1208,11 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
       cell.head = static_cast<std::int32_t>(img->points.size());
       img->points.push_back(s);
       if (with_subpixel) {
-        const Eigen::Vector3f p_I = img->R_IW * p.p_W + img->t_IW;
-        float col_f = 0.0F;
-        float row_f = 0.0F;
-        m.geo.SubPixelOf(p_I.x(), p_I.y(), p_I.z(), col_f, row_f);
+        float frac_col = 0.0F;
+        float frac_row = 0.0F;
+        m.geo.SubPixelOf(img->R_IW, img->t_IW, m.sx[j], m.sy[j], m.sz[j], s.pixel, frac_col, frac_row);
         img->subpixel.push_back(
-            static_cast<std::uint16_t>(QuantizeFraction(col_f - static_cast<float>(FloorToInt(col_f))) << 8 |
-                                       QuantizeFraction(row_f - static_cast<float>(FloorToInt(row_f)))));
+            static_cast<std::uint16_t>(QuantizeFraction(frac_col) << 8 | QuantizeFraction(frac_row)));
       }
       ++cell.count;
       img->newest_rel_s = std::max(img->newest_rel_s, s.t_rel_s);
@@ -1424,14 +1435,13 @@ Status MovingPointDetector::Detect(double stamp_s, const Pose& T_WS, const std::
             return true;
           }
           if (interp_half1 == 0) return false;
-          // The point's place within its pixel of image k, as the batch projection found the pixel.
-          const Eigen::Vector3f p_I = v.R_IS * Eigen::Vector3f(m.sx[j], m.sy[j], m.sz[j]) + v.t_IS;
-          float col_f = 0.0F;
-          float row_f = 0.0F;
-          m.geo.SubPixelOf(p_I.x(), p_I.y(), p_I.z(), col_f, row_f);
-          const float r = InterpolatedStaticRange(
-              m.geo, *v.img, px.col, px.row, col_f - static_cast<float>(FloorToInt(col_f)),
-              row_f - static_cast<float>(FloorToInt(row_f)), interp_half1, interp_span1 * px.range_m, persistent_only);
+          // The point's place within its pixel of image k.
+          float frac_col = 0.0F;
+          float frac_row = 0.0F;
+          m.geo.SubPixelOf(v.R_IS, v.t_IS, m.sx[j], m.sy[j], m.sz[j], px.row * m.geo.width + px.col, frac_col,
+                           frac_row);
+          const float r = InterpolatedStaticRange(m.geo, *v.img, px.col, px.row, frac_col, frac_row, interp_half1,
+                                                  interp_span1 * px.range_m, persistent_only);
           return std::fabs(r - px.range_m) <= interp_depth1 + interp_depth1_per_m * px.range_m;  // false for NaN
         };
         const bool free_only = occ == 3;

@@ -58,14 +58,15 @@ void ForEachZRun(const Box& b, const Eigen::Vector3i& wmin, const Eigen::Vector3
   }
 }
 
-// W_a minus W_b as three disjoint boxes (both windows of the same size).
+// Box a minus box b as at most six disjoint boxes: the parts of a outside its intersection with
+// b, along each axis in turn (for a shifted window, or a box less a box inside it).
 std::vector<Box> Difference(const Box& a, const Box& b) {
   Box keep{a.lo.cwiseMax(b.lo), a.hi.cwiseMin(b.hi)};
   if (keep.Empty()) return {a};
   std::vector<Box> out;
   Box rest = a;
   for (int axis = 0; axis < 3; ++axis) {
-    // The part of `rest` outside keep along this axis (one side only: the windows are shifted).
+    // The parts of `rest` outside keep along this axis (one side when a window is shifted).
     if (rest.lo[axis] < keep.lo[axis]) {
       Box s = rest;
       s.hi[axis] = keep.lo[axis];

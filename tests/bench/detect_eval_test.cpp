@@ -253,12 +253,36 @@ TEST(DetectorOptionsForTest, ASequenceGivesItsSensorsRangeAndView) {
   fs::remove_all(dir, ec);
 }
 
-TEST(DetectEvalTest, TheRecordingWritesItsSensorsRangeAndView) {
+TEST(DetectEvalTest, ARecordingGivesTheDetectorItsSensorsRangeAndView) {
+  // The forest's Mid-360 with another range and elevation band, recorded for 0.3 s: eval-detect's
+  // auto preset must fit them (sequence.json's sensor_range_m and sensor_elevation_deg).
+  const std::string dir = (fs::temp_directory_path() / ("dynfly_sensor_rec_" + std::to_string(::getpid()))).string();
+  sim::Scene scene = sim::LoadScene("forest_dynamic");
+  scene.sensor.max_range_m = 20.0;
+  scene.sensor.min_range_m = 0.5;
+  scene.sensor.elevation_min_deg = -10.0;
+  scene.sensor.elevation_max_deg = 50.0;
+  sim::RecordOptions ro;
+  ro.out_dir = dir;
+  ro.duration_s = 0.3;
+  sim::Record(scene, ro);
+  const detect::DetectorOptions o = DetectorOptionsOfSequence(dir, "auto");
+  EXPECT_EQ(Fields(o), Fields(DetectorOptionsFor(scene.sensor)));
+  EXPECT_EQ(o.free_space_range_m, 20.0);
+  EXPECT_EQ(o.min_range_m, 0.5);
+  EXPECT_EQ(o.free_el_min_deg, -10.0);
+  EXPECT_EQ(o.free_el_max_deg, 50.0);
+  std::error_code ec;
+  fs::remove_all(dir, ec);
+  // The camera's recording of paper_scene1: its range and field of view are the defaults.
   std::ifstream in(Recording() + "/sequence.json");
   std::stringstream text;
   text << in.rdbuf();
   EXPECT_NE(text.str().find("\"sensor_range_m\""), std::string::npos);
-  EXPECT_NE(text.str().find("\"sensor_fov_deg\""), std::string::npos);  // a depth camera
+  EXPECT_NE(text.str().find("\"sensor_fov_deg\""), std::string::npos);
+  EXPECT_EQ(text.str().find("\"sensor_elevation_deg\""), std::string::npos);
+  EXPECT_EQ(Fields(DetectorOptionsOfSequence(Recording(), "auto")),
+            Fields(detect::DetectorOptions::Preset("depth_camera")));
 }
 
 TEST(SetFieldTest, SetsEachTypeAndNamesBadInput) {

@@ -2075,8 +2075,8 @@ TEST(DetectorFreeSpace, FreeSpaceMustEndAtTheSensorsRange) {
   if (kSlowBuild) GTEST_SKIP() << kOptimizedOnly;
   // A LiDAR with a 20 m range flies at 3 m/s towards a wall 30 m ahead. Until the wall comes
   // within 20 m its pixels are empty; as free space out to 40 m (the mid360 preset's, for the
-  // simulated unit's 40 m) they make the wall's first points occlude it. bench's
-  // DetectorOptionsFor sets free_space_range_m to the sensor's range.
+  // simulated unit's 40 m) they make the wall's first points occlude it. (bench's
+  // DetectorOptionsFor sets free_space_range_m to the sensor's range; tests/bench checks it.)
   Scene scene;
   scene.objects.push_back(Box(1, {30.0, 0.0, 3.0}, {0.3, 15.0, 3.0}));
   Sensor sensor = Lidar();

@@ -37,8 +37,10 @@ struct TrialOptions {
 // The detector preset of a sensor's type, its view and ranges made the sensor's: free space at
 // its maximum range (where the preset uses free space), the free-space view its field of view
 // (a camera's, a LiDAR's elevation band), the depth images' view that field plus the preset's
-// margins (12 degrees a side for a camera, 2 for a LiDAR), and the detector's range limits
-// widened to the sensor's where they are narrower. The built-in presets are these for the
+// margins (12 degrees a side for a camera, 2 for a LiDAR), min_range_m raised to the sensor's
+// minimum range and max_range_m to its maximum. Not fitted: the pixel sizes and the point pool
+// (a wider view of the same pixels drops points beyond max_points_per_image, counted in the
+// detector's stats). The built-in presets are these for the
 // simulated sensors' defaults. Without it a Mid-360 set to 20 m would take the pixels left
 // empty by its shorter range for free space out to the preset's 40 m (docs/detect.md).
 detect::DetectorOptions DetectorOptionsFor(const sim::SensorOptions& sensor);

@@ -29,8 +29,8 @@
 //     consistent with its static map (a static point within the angular window
 //     max(map_cons_dis1_m / d, map_cons_rad1) and within map_cons_depth1_m +
 //     map_cons_depth1_per_m * d in range; with interp_half_px1 > 0, or the static surface
-//     interpolated at p's direction from three static neighbours near its range). Dynamic with
-//     at least
+//     interpolated at p's direction from three static neighbours around it within
+//     interp_depth1_m + interp_depth1_per_m * d of d). Dynamic with at least
 //     occluded_map_thr1 votes, or free_votes1 votes of images whose background there is free
 //     space only. With static_persist_s > 0, a static point beyond the 3x3 pixels around p
 //     supports only if its surface had been seen that long at its place when captured
@@ -170,9 +170,10 @@ struct DetectorOptions {
   // three ranges spanning at most interp_span1 * d. A grazing surface sampled in sparse rows
   // (a spinning LiDAR's ground, one image row per line) lies between two rows' ranges, farther
   // from either than the tolerance of the windowed check.
-  int interp_half_px1 = 0;
-  double interp_depth1_m = 0.2;
-  double interp_depth1_per_m = 0.02;
+  int interp_half_px1 = 0;            // [px]; ours: 1 reaches the rows of the neighbouring lines
+  double interp_depth1_m = 0.2;       // [m]; ours: the Mid-360 preset's map_cons_depth1_m
+  double interp_depth1_per_m = 0.02;  // [m/m]; ours: the camera preset's growth; 0.4 m at 10 m
+  // [-]; ours: a 32-line unit's ground rows 1 degree apart at 8-14 m lie 0.15-0.22 d apart.
   double interp_span1 = 0.3;
   // Test 2: moving away along the beam.
   double v_min2_mps = 0.5;             // reference v_min_thr2
