@@ -141,6 +141,7 @@ World::World(WorldDescription description)
   moving_states_.resize(m);
   moving_prims_.resize(m);
   moving_exists_.assign(m, 0);
+  in_motion_.assign(m, 0);
   for (std::size_t i = 0; i < m; ++i) moving_prims_[i].shape = description_.moving[i].shape;
   embree_->moving_scene = rtcNewScene(embree_->device);
   rtcSetSceneFlags(embree_->moving_scene, RTC_SCENE_FLAG_DYNAMIC);
@@ -174,6 +175,7 @@ void World::SetTime(double t_s, const Eigen::Vector3d& vehicle_p_W) {
     st = MovingStateAt(i, t_s);
     moving_prims_[i].center_W = st.primitive.center_W;
     moving_exists_[i] = st.exists ? 1 : 0;
+    in_motion_[i] = st.exists && st.v_W.norm() > kInMotionMps ? 1 : 0;
   }
   // The BVH is refit lazily, at the first cast after a move: the simulator moves the world
   // at every physics step but casts only at sensor batches.
@@ -225,7 +227,7 @@ std::optional<RayHit> World::Cast(const Eigen::Vector3d& o_W, const Eigen::Vecto
     rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
     rtcIntersect1(embree_->moving_scene, &context, &rh);  // tfar already shortened by a static hit
     if (rh.hit.geomID != RTC_INVALID_GEOMETRY_ID) {
-      best = RayHit{rh.ray.tfar, MovingId(rh.hit.primID), true};
+      best = RayHit{rh.ray.tfar, MovingId(rh.hit.primID), in_motion_[rh.hit.primID] != 0};
     }
   }
   if (description_.ground && d_W.z() < 0.0 && o_W.z() > 0.0) {
@@ -295,7 +297,7 @@ void World::CastBundle(const Eigen::Vector3d& o_W, const Eigen::Vector3f* d_W, c
       RayHit& h = hits[base + k];
       h.range_m = -1.0;
       if (moving && rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID) {
-        h = RayHit{rh.ray.tfar[k], MovingId(rh.hit.primID[k]), true};
+        h = RayHit{rh.ray.tfar[k], MovingId(rh.hit.primID[k]), in_motion_[rh.hit.primID[k]] != 0};
       } else if (static_hit[k]) {
         h = RayHit{rh.ray.tfar[k], StaticId(static_prim[k]), false};
       }

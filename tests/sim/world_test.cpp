@@ -197,13 +197,19 @@ TEST(World, ClearanceMatchesBruteForce) {
   }
 }
 
+MovingObject MovingSphere(double radius_m, const MotionModel& motion) {
+  MovingObject m;
+  m.shape.type = ShapeType::kSphere;
+  m.shape.radius_m = radius_m;
+  m.motion = motion;
+  return m;
+}
+
 TEST(World, MovingObjectsMoveAndAppear) {
   WorldDescription d;
   d.ground = false;
-  MovingObject m;
-  m.shape.type = ShapeType::kSphere;
-  m.shape.radius_m = 0.5;
-  m.motion = Linear{Eigen::Vector3d(5, 0, 0), Eigen::Vector3d(0, 1, 0), 1.0};  // starts moving at 1 s
+  MovingObject m =
+      MovingSphere(0.5, Linear{Eigen::Vector3d(5, 0, 0), Eigen::Vector3d(0, 1, 0), 1.0});  // moves from 1 s
   m.appear_time_s = 1.0;
   d.moving.push_back(m);
   World world(d);
@@ -218,6 +224,54 @@ TEST(World, MovingObjectsMoveAndAppear) {
   ASSERT_TRUE(hit);
   EXPECT_TRUE(hit->moving);
   EXPECT_NEAR(hit->range_m, std::sqrt(29.0) - 0.5, 1e-4);
+}
+
+TEST(World, AMovingObjectAtRestIsStaticInTheTruth) {
+  // A ball thrown at 1 s that stays where it lands, and a box that stands still: the truth says
+  // moving only while the object moves (SemanticKITTI-MOS: a parked car is static).
+  WorldDescription d;
+  d.ground = false;
+  Ballistic throw_motion;
+  throw_motion.release_time_s = 1.0;
+  throw_motion.p0_W = Eigen::Vector3d(5, 0, 3);
+  throw_motion.v0_W = Eigen::Vector3d(0, 0, 1);
+  throw_motion.ground_contact_z_m = 0.3;
+  d.moving.push_back(MovingSphere(0.3, throw_motion));
+  MovingObject box;
+  box.shape.type = ShapeType::kBox;
+  box.shape.size = Eigen::Vector3d(1, 1, 1);
+  box.motion = Linear{Eigen::Vector3d(-5, 0, 0), Eigen::Vector3d::Zero(), 0.0};
+  d.moving.push_back(box);
+  World world(d);
+  const Eigen::Vector3d o(0, 0, 0);
+  const auto ball_hit = [&](double t) {
+    world.SetTime(t, o);
+    const Eigen::Vector3d c = world.moving_states()[0].primitive.center_W;
+    const auto hit = world.Cast(o, c.normalized(), 0, 50);
+    EXPECT_TRUE(hit && hit->object_id == world.MovingId(0)) << "t " << t;
+    return hit && hit->moving;
+  };
+  EXPECT_FALSE(ball_hit(0.5));  // held before the throw
+  EXPECT_TRUE(ball_hit(1.2));   // rising
+  EXPECT_TRUE(ball_hit(1.5));   // falling
+  const double landed = throw_motion.LandingTimeS();
+  EXPECT_FALSE(ball_hit(landed + 0.5));  // lying where it landed
+  const auto box_hit = world.Cast(o, {-1, 0, 0}, 0, 50);
+  ASSERT_TRUE(box_hit);
+  EXPECT_EQ(box_hit->object_id, world.MovingId(1));
+  EXPECT_FALSE(box_hit->moving);
+  // The coherent (16-ray) cast says the same.
+  world.SetTime(1.2, o);
+  const Eigen::Vector3f dirs[2] = {world.moving_states()[0].primitive.center_W.normalized().cast<float>(),
+                                   Eigen::Vector3f(-1, 0, 0)};
+  const float lo[2] = {0.0F, 0.0F};
+  const float hi[2] = {50.0F, 50.0F};
+  RayHit hits[2];
+  world.CastBundle(o, dirs, lo, hi, 2, hits, true);
+  EXPECT_TRUE(hits[0].moving);
+  EXPECT_EQ(hits[0].object_id, world.MovingId(0));
+  EXPECT_FALSE(hits[1].moving);
+  EXPECT_EQ(hits[1].object_id, world.MovingId(1));
 }
 
 TEST(World, TriggeredObjectAppearsWhenVehicleComesNear) {

@@ -38,8 +38,15 @@ inline constexpr std::uint32_t kGroundId = 0;
 struct RayHit {
   double range_m = 0.0;
   std::uint32_t object_id = kGroundId;
+  // The hit object is moving at the time of the cast: a moving object's, faster than
+  // kInMotionMps. One at rest (a ball before its throw or after it landed, a car before its
+  // start) is static, as SemanticKITTI-MOS labels a parked car; its id still says which it is.
   bool moving = false;
 };
+
+// A moving object slower than this is at rest for the truth labels [m/s] (the scenes' objects
+// move at 1-6 m/s; a pendulum is below it for about a millisecond at each end of its swing).
+inline constexpr double kInMotionMps = 0.05;
 
 struct Clearance {
   double static_m = 0.0;  // distance to the nearest static surface (ground included), capped
@@ -106,6 +113,7 @@ class World {
   std::vector<MovingObjectState> moving_states_;
   std::vector<Primitive> moving_prims_;  // Embree reads these through its user-geometry callbacks
   std::vector<std::uint8_t> moving_exists_;
+  std::vector<std::uint8_t> in_motion_;  // per moving object, at time_s_: faster than kInMotionMps
   double time_s_ = 0.0;
   std::unique_ptr<Embree> embree_;
   mutable bool moving_bvh_stale_ = false;  // Cast() refits first; a World is not shared across threads
