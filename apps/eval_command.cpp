@@ -120,7 +120,7 @@ void RunEvalDetect(const EvalDetectArgs& args) {
     std::printf("  detection delay   none: no object was detected\n");
   } else {
     std::printf(
-        "  detection delay   mean %.3f s (%.2f frames), max %.3f s from the first returned point (%zu detected "
+        "  detection delay   mean %.3f s (%.2f frames), max %.3f s from its first return in motion (%zu detected "
         "objects)\n",
         r.detection_delay_s, r.detection_delay_frames, r.detection_delay_max_s, r.objects_detected);
     std::printf("                    mean %.3f s (%.2f frames) from the first frame with %d returns\n",

@@ -252,7 +252,7 @@ TEST(World, AMovingObjectAtRestIsStaticInTheTruth) {
     return hit && hit->moving;
   };
   EXPECT_FALSE(ball_hit(0.5));  // held before the throw
-  EXPECT_TRUE(ball_hit(1.2));   // rising
+  EXPECT_TRUE(ball_hit(1.05));  // rising (apex at 1.10 s)
   EXPECT_TRUE(ball_hit(1.5));   // falling
   const double landed = throw_motion.LandingTimeS();
   EXPECT_FALSE(ball_hit(landed + 0.5));  // lying where it landed

@@ -5,7 +5,9 @@
 // the moving class's IoU = TP / (TP + FP + FN), precision TP / (TP + FP) and recall
 // TP / (TP + FN), summed over the sequence, for both the point-out and the frame-out labels.
 // Detection delay: per object (instance of the moving truth labels), the time from the first
-// frame with one of its points to the first frame where one of its points is labelled moving
+// frame with one of its points labelled moving in the truth (since 2026-12-25 the truth says
+// moving only while the object moves: a ball held in view counts from its throw) to the first
+// frame where one of those points is labelled moving
 // (by the selected labels); averaged over the objects that were detected, with the objects
 // never detected counted separately; a second delay starts when the object first shows
 // visible_points returns.

@@ -2,7 +2,8 @@
 //
 // Each frame's moving points (from the ground-truth labels, or from a detector's labels) go
 // to the tracker in the world frame. Confirmed tracks are matched to the visible true objects
-// (at least min_visible_points returns) by optimal assignment on center distance within
+// (at least min_visible_points returns labelled moving in the truth: an object at rest is not
+// visible to the score, since 2026-12-25) by optimal assignment on center distance within
 // match_gate_m. Scored:
 // - id_switches: a true object matched to a different track than the last time it was
 //   matched; those while another object is within crossing_distance_m are crossings;

@@ -30,7 +30,7 @@ inline constexpr std::uint32_t kKittiMoving = 251;
 // Ground truth about a point, known only to the simulator; used for scoring, never by the stack.
 struct PointTruth {
   std::uint32_t object_id = 0;  // 0: ground; moving objects 1..M; static objects after them
-  bool moving = false;          // the point lies on a moving object
+  bool moving = false;          // on a moving object, in motion then (sim::kInMotionMps)
 };
 
 // The SemanticKITTI label word: class id in the low 16 bits, instance (object) id in the high.

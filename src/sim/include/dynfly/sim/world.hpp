@@ -45,7 +45,8 @@ struct RayHit {
 };
 
 // A moving object slower than this is at rest for the truth labels [m/s] (the scenes' objects
-// move at 1-6 m/s; a pendulum is below it for about a millisecond at each end of its swing).
+// move at 1-6 m/s; the forest's pendulum is below it for about 13 ms at each end of its swing,
+// a ball thrown up for as long at its apex).
 inline constexpr double kInMotionMps = 0.05;
 
 struct Clearance {
