@@ -696,11 +696,14 @@ float InterpolatedStaticRange(const ImageGeometry& geo, const DepthImage& img, i
   geo.ForWindow(col, row, half, half, [&](int i) {
     const auto ui = static_cast<std::size_t>(i);
     if (img.cells[ui].static_min == kInf) return false;  // no static point
-    int dcol = i % geo.width - col;
-    if (geo.wrap) dcol = dcol > geo.width / 2 ? dcol - geo.width : (dcol < -geo.width / 2 ? dcol + geo.width : dcol);
+    const int raw_dcol = i % geo.width - col;
+    // In whole pixels for the 3x3 test (pixel columns wrap by the width).
+    const int dcol = !geo.wrap                   ? raw_dcol
+                     : raw_dcol > geo.width / 2  ? raw_dcol - geo.width
+                     : raw_dcol < -geo.width / 2 ? raw_dcol + geo.width
+                                                 : raw_dcol;
     const int drow = i / geo.width - row;
     const bool near = std::abs(dcol) <= 1 && std::abs(drow) <= 1;
-    const int raw_dcol = i % geo.width - col;
     for (std::int32_t k = img.cells[ui].head; k >= 0; k = img.points[static_cast<std::size_t>(k)].next) {
       const StoredPoint& q = img.points[static_cast<std::size_t>(k)];
       if (q.state != kStatic || (persistent_beyond_3x3 && !near && q.persistent == 0)) continue;

@@ -25,16 +25,7 @@ struct Box {
   Eigen::Vector3i lo;  // inclusive
   Eigen::Vector3i hi;  // exclusive
   bool Empty() const { return (hi.array() <= lo.array()).any(); }
-  bool Contains(const Eigen::Vector3i& c) const { return (c.array() >= lo.array()).all() && (c.array() < hi.array()).all(); }
 };
-
-template <class F>
-void ForEach(const Box& b, F&& f) {
-  if (b.Empty()) return;
-  for (int x = b.lo.x(); x < b.hi.x(); ++x)
-    for (int y = b.lo.y(); y < b.hi.y(); ++y)
-      for (int z = b.lo.z(); z < b.hi.z(); ++z) f(Eigen::Vector3i(x, y, z));
-}
 
 // Calls f(start, x, y, z, len) for each run of consecutive slots that box b (global cells,
 // within the window of first cell wmin and size n) covers along z: the run's first slot, the
@@ -56,6 +47,27 @@ void ForEachZRun(const Box& b, const Eigen::Vector3i& wmin, const Eigen::Vector3
       if (first < len) f(base, x, y, b.lo.z() + first, len - first);
     }
   }
+}
+
+// Calls f(cell) for each cell of box b (as ForEachZRun) whose byte in `occupied` is set, in x,
+// y, then z order; empty stretches of a run are skipped eight cells at a time.
+template <class F>
+void ForEachOccupied(const Box& b, const Eigen::Vector3i& wmin, const Eigen::Vector3i& n, const std::uint32_t* tab,
+                     const std::uint8_t* occupied, F&& f) {
+  ForEachZRun(b, wmin, n, tab, [&](std::size_t start, int x, int y, int z, int len) {
+    const std::uint8_t* occ = occupied + start;
+    for (int i = 0; i < len; ++i) {
+      if (i + 8 <= len) {
+        std::uint64_t word;
+        std::memcpy(&word, occ + i, 8);
+        if (word == 0) {
+          i += 7;
+          continue;
+        }
+      }
+      if (occ[i] != 0) f(Eigen::Vector3i(x, y, z + i));
+    }
+  });
 }
 
 // Box a minus box b as at most six disjoint boxes: the parts of a outside its intersection with
@@ -446,22 +458,9 @@ void OccupancyMap::Slide(const Cell& new_min) {
     SetWindowMin(new_min);
     return;
   }
-  // The occupied cells of box b (within the current window), by z runs: f(cell).
+  // The occupied cells of box b (within the current window): f(cell).
   const auto for_each_occupied = [&](const Box& b, auto&& f) {
-    ForEachZRun(b, window_min_, n_, axis_table_.data(), [&](std::size_t start, int x, int y, int z, int len) {
-      const std::uint8_t* occ = occupied_.data() + start;
-      for (int i = 0; i < len; ++i) {
-        if (i + 8 <= len) {  // eight empty cells at a time
-          std::uint64_t word;
-          std::memcpy(&word, occ + i, 8);
-          if (word == 0) {
-            i += 7;
-            continue;
-          }
-        }
-        if (occ[i] != 0) f(Cell(x, y, z + i));
-      }
-    });
+    ForEachOccupied(b, window_min_, n_, axis_table_.data(), occupied_.data(), f);
   };
   // Window-relative bounds of a box of the current window, for AddKernel.
   const auto rel = [&](const Box& b) { return std::make_pair(b.lo - window_min_, b.hi - window_min_); };
@@ -1036,40 +1035,11 @@ void OccupancyMap::StaticOccupiedPoints(const Eigen::Vector3d& lo_W, const Eigen
   const Cell lo = CellOf(lo_W).cwiseMax(window_min_);
   const Cell hi = CellOf(hi_W).cwiseMin(window_min_ + n_ - Eigen::Vector3i::Ones());
   if ((hi.array() < lo.array()).any()) return;
-  // Along z a column's slots are contiguous up to one wrap, so the scan runs over at most two
-  // byte ranges per column and skips empty stretches eight cells at a time.
-  const int nz = n_.z();
-  const int uz0 = lo.z() - window_min_.z();
-  const int len = hi.z() - lo.z() + 1;
-  const int lz0 = static_cast<int>(axis_table_[n_.x() + n_.y() + uz0]);
-  const int first = std::min(len, nz - lz0);
+  // Along z a column's slots are contiguous up to one wrap: at most two byte runs per column.
   const double res = options_.resolution_m;
-  const auto scan = [&](const std::uint8_t* col, int l_begin, int l_end, int z_of_l0, int x, int y) {
-    int l = l_begin;
-    while (l < l_end) {
-      if (l + 8 <= l_end) {
-        std::uint64_t word;
-        std::memcpy(&word, col + l, 8);
-        if (word == 0) {
-          l += 8;
-          continue;
-        }
-      }
-      if (col[l]) {
-        out.emplace_back((x + 0.5) * res, (y + 0.5) * res, (z_of_l0 + l + 0.5) * res);
-      }
-      ++l;
-    }
-  };
-  for (int x = lo.x(); x <= hi.x(); ++x) {
-    for (int y = lo.y(); y <= hi.y(); ++y) {
-      const std::uint8_t* col = occupied_.data() + LocalOfWindow(x - window_min_.x(), y - window_min_.y(), 0) -
-                                axis_table_[n_.x() + n_.y()];
-      // Slot lz0 holds global z lo.z(); after the wrap, slot 0 holds lo.z() + first.
-      scan(col, lz0, lz0 + first, lo.z() - lz0, x, y);
-      if (first < len) scan(col, 0, len - first, lo.z() + first, x, y);
-    }
-  }
+  ForEachOccupied(
+      Box{lo, hi + Eigen::Vector3i::Ones()}, window_min_, n_, axis_table_.data(), occupied_.data(),
+      [&](const Cell& c) { out.emplace_back((c.x() + 0.5) * res, (c.y() + 0.5) * res, (c.z() + 0.5) * res); });
 }
 
 }  // namespace dynfly::map
