@@ -49,13 +49,13 @@ void ForEachZRun(const Box& b, const Eigen::Vector3i& wmin, const Eigen::Vector3
   }
 }
 
-// Calls f(cell) for each cell of box b (as ForEachZRun) whose byte in `occupied` is set, in x,
-// y, then z order; empty stretches of a run are skipped eight cells at a time.
+// Calls f(cell) for each cell of box b (as ForEachZRun) whose byte in `solid` is set, in x, y,
+// then z order; empty stretches of a run are skipped eight cells at a time.
 template <class F>
-void ForEachOccupied(const Box& b, const Eigen::Vector3i& wmin, const Eigen::Vector3i& n, const std::uint32_t* tab,
-                     const std::uint8_t* occupied, F&& f) {
+void ForEachSolid(const Box& b, const Eigen::Vector3i& wmin, const Eigen::Vector3i& n, const std::uint32_t* tab,
+                  const std::uint8_t* solid, F&& f) {
   ForEachZRun(b, wmin, n, tab, [&](std::size_t start, int x, int y, int z, int len) {
-    const std::uint8_t* occ = occupied + start;
+    const std::uint8_t* occ = solid + start;
     for (int i = 0; i < len; ++i) {
       if (i + 8 <= len) {
         std::uint64_t word;
@@ -231,7 +231,7 @@ Status MapOptions::Validate() const {
        check::NonNegative("inflation_radius_m", inflation_radius_m),
        check::NonNegative("speed_inflation_s", speed_inflation_s), check::NonNegative("horizon_s", horizon_s),
        check::NonNegative("unseen_trail_s", unseen_trail_s), check::NonNegative("unseen_after_s", unseen_after_s),
-       check::Finite("window_size_m", window_size_m)});
+       check::Finite("window_size_m", window_size_m), check::Finite("extrude_min_z_m", extrude_min_z_m)});
   if (!s.ok()) return s;
   if (!(window_size_m.array() >= 2.0 * resolution_m).all()) {
     return Status::Invalid("window_size_m must be at least 2 cells per axis, got " + FormatFieldValue(window_size_m));
@@ -262,7 +262,7 @@ OccupancyMap::OccupancyMap(const MapOptions& options) : options_(options) {
   SetWindowMin(-n_ / 2);
   const std::size_t cells = static_cast<std::size_t>(n_.x()) * n_.y() * n_.z();
   log_odds_.assign(cells, 0.0F);
-  occupied_.assign(cells, 0);
+  solid_.assign(cells, 0);
   inflation_.assign(cells, 0);
   dynamic_.assign(cells, 0);
   touched_bits_.assign((cells + 31) / 32, 0);
@@ -298,6 +298,14 @@ void OccupancyMap::SetWindowMin(const Cell& c) {
   window_min_ = c;
   for (int a = 0; a < 3; ++a) window_min_local_[a] = Mod(c[a], n_[a]);
   base_W_ = c.cast<double>() * options_.resolution_m;
+  // The lowest global z whose cell center is at least extrude_min_z_m high, window-relative
+  // (beyond the window when extrusion is off).
+  if (options_.extrude_below_occupied) {
+    const double g = std::clamp(std::ceil(options_.extrude_min_z_m / options_.resolution_m - 0.5), -1e9, 1e9);
+    extrude_floor_u_ = static_cast<int>(std::clamp(g - c.z(), -1.0, static_cast<double>(n_.z())));
+  } else {
+    extrude_floor_u_ = n_.z();
+  }
   // Local index as a sum of per-axis offsets of the window-relative coordinate u = g - wmin,
   // so that the hot paths (ray walk, point query) need no modulo.
   axis_table_.resize(static_cast<std::size_t>(n_.x() + n_.y() + n_.z()));
@@ -310,8 +318,9 @@ void OccupancyMap::SetWindowMin(const Cell& c) {
 }
 
 std::size_t OccupancyMap::MemoryBytes() const {
-  return log_odds_.capacity() * sizeof(float) + occupied_.capacity() + inflation_.capacity() * sizeof(std::uint16_t) +
-         dynamic_.capacity() + (touched_bits_.capacity() + hit_bits_.capacity()) * sizeof(std::uint32_t) +
+  return log_odds_.capacity() * sizeof(float) + solid_.capacity() + changed_.capacity() * sizeof(std::uint32_t) +
+         inflation_.capacity() * sizeof(std::uint16_t) + dynamic_.capacity() +
+         (touched_bits_.capacity() + hit_bits_.capacity()) * sizeof(std::uint32_t) +
          (end_bits_.capacity() + end_cut_bits_.capacity()) * sizeof(std::uint64_t) +
          (misses_.capacity() + ends_.capacity() + far_hits_.capacity()) * sizeof(std::uint32_t) +
          marked_.capacity() * sizeof(Run) +
@@ -353,7 +362,7 @@ std::size_t OccupancyMap::Local(const Cell& c) const {
 CellState OccupancyMap::StaticState(const Cell& c) const {
   if (!InWindow(c)) return CellState::kUnknown;
   const std::size_t li = Local(c);
-  if (occupied_[li]) return CellState::kOccupied;
+  if ((solid_[li] & kOccupiedBit) != 0) return CellState::kOccupied;
   return log_odds_[li] <= l_free_ ? CellState::kFree : CellState::kUnknown;
 }
 
@@ -375,13 +384,15 @@ bool OccupancyMap::StaticInflated(const Cell& c, UnknownIs unknown) const {
   return unknown == UnknownIs::kOccupied && StaticState(c) == CellState::kUnknown;
 }
 
+bool OccupancyMap::StaticExtruded(const Cell& c) const { return InWindow(c) && (solid_[Local(c)] & kExtrudedBit) != 0; }
+
 bool OccupancyMap::DynamicOccupied(const Cell& c) const { return InWindow(c) && dynamic_[Local(c)] != 0; }
 
 bool OccupancyMap::Blocked(const Cell& c, UnknownIs unknown) const {
   if (!InWindow(c)) return unknown == UnknownIs::kOccupied;
   const std::size_t li = Local(c);
   if (inflation_[li] > 0 || dynamic_[li] != 0) return true;
-  return unknown == UnknownIs::kOccupied && !occupied_[li] && log_odds_[li] > l_free_;
+  return unknown == UnknownIs::kOccupied && (solid_[li] & kOccupiedBit) == 0 && log_odds_[li] > l_free_;
 }
 
 bool OccupancyMap::Blocked(const Eigen::Vector3d& p_W, UnknownIs unknown) const {
@@ -395,7 +406,7 @@ bool OccupancyMap::Blocked(const Eigen::Vector3d& p_W, UnknownIs unknown) const 
   const std::uint32_t* tab = axis_table_.data();
   const std::size_t li = tab[static_cast<int>(ux)] + tab[n_.x() + static_cast<int>(uy)] + tab[n_.x() + n_.y() + static_cast<int>(uz)];
   if (inflation_[li] > 0 || dynamic_[li] != 0) return true;
-  return unknown == UnknownIs::kOccupied && !occupied_[li] && log_odds_[li] > l_free_;
+  return unknown == UnknownIs::kOccupied && (solid_[li] & kOccupiedBit) == 0 && log_odds_[li] > l_free_;
 }
 
 Status OccupancyMap::SetRobotPosition(const Eigen::Vector3d& p_W) {
@@ -413,10 +424,30 @@ Status OccupancyMap::SetRobotPosition(const Eigen::Vector3d& p_W) {
   return Status::Ok();
 }
 
-void OccupancyMap::SetOccupied(const Cell& c, std::size_t li, bool occupied) {
-  occupied_[li] = occupied ? 1 : 0;
-  const std::uint16_t delta = occupied ? 1 : static_cast<std::uint16_t>(0xFFFF);  // +1 or -1 modulo 2^16
-  AddKernel(c, delta, Eigen::Vector3i::Zero(), n_);
+void OccupancyMap::RefreshColumn(int ux, int uy, int uz) {
+  const std::uint32_t* tab_x = axis_table_.data();
+  const std::uint32_t* tab_y = tab_x + n_.x();
+  const std::uint32_t* tab_z = tab_y + n_.y();
+  const std::size_t col = tab_x[ux] + tab_y[uy];
+  bool above = uz + 1 < n_.z() && solid_[col + tab_z[uz + 1]] != 0;
+  for (int z = uz; z >= 0; --z) {
+    const std::size_t li = col + tab_z[z];
+    const float lo = log_odds_[li];
+    std::uint8_t b = 0;
+    if (lo >= l_occ_) {
+      b = kOccupiedBit;
+    } else if (above && lo > l_free_ && z >= extrude_floor_u_) {  // unknown
+      b = kExtrudedBit;
+    }
+    const std::uint8_t old = solid_[li];
+    if (b == old) return;  // the cells below see the same cell above as before
+    solid_[li] = b;
+    if ((b != 0) != (old != 0)) {
+      const std::uint16_t delta = b != 0 ? 1 : static_cast<std::uint16_t>(0xFFFF);  // +1 or -1 modulo 2^16
+      AddKernel(window_min_ + Cell(ux, uy, z), delta, Eigen::Vector3i::Zero(), n_);
+    }
+    above = b != 0;
+  }
 }
 
 void OccupancyMap::AddKernel(const Cell& c, std::uint16_t delta, const Eigen::Vector3i& lo, const Eigen::Vector3i& hi) {
@@ -451,36 +482,36 @@ void OccupancyMap::Slide(const Cell& new_min) {
   const Box keep{old_w.lo.cwiseMax(new_w.lo), old_w.hi.cwiseMin(new_w.hi)};
   if (keep.Empty()) {
     std::fill(log_odds_.begin(), log_odds_.end(), 0.0F);
-    std::fill(occupied_.begin(), occupied_.end(), 0);
+    std::fill(solid_.begin(), solid_.end(), 0);
     std::fill(inflation_.begin(), inflation_.end(), 0);
     std::fill(dynamic_.begin(), dynamic_.end(), 0);
     marked_.clear();
     SetWindowMin(new_min);
     return;
   }
-  // The occupied cells of box b (within the current window): f(cell).
-  const auto for_each_occupied = [&](const Box& b, auto&& f) {
-    ForEachOccupied(b, window_min_, n_, axis_table_.data(), occupied_.data(), f);
+  // The solid cells of box b (within the current window): f(cell).
+  const auto for_each_solid = [&](const Box& b, auto&& f) {
+    ForEachSolid(b, window_min_, n_, axis_table_.data(), solid_.data(), f);
   };
   // Window-relative bounds of a box of the current window, for AddKernel.
   const auto rel = [&](const Box& b) { return std::make_pair(b.lo - window_min_, b.hi - window_min_); };
   const std::vector<Box> leaving = Difference(old_w, new_w);
-  // A: occupied cells that leave stop inflating the cells that stay.
+  // A: solid cells that leave stop inflating the cells that stay.
   const auto [keep_lo, keep_hi] = rel(keep);
   for (const Box& b : leaving) {
-    for_each_occupied(b, [&](const Cell& c) { AddKernel(c, static_cast<std::uint16_t>(0xFFFF), keep_lo, keep_hi); });
+    for_each_solid(b, [&](const Cell& c) { AddKernel(c, static_cast<std::uint16_t>(0xFFFF), keep_lo, keep_hi); });
   }
   // B: their slots become the entering cells: unknown, uninflated, not dynamic.
   for (const Box& b : leaving) {
     ForEachZRun(b, window_min_, n_, axis_table_.data(), [&](std::size_t start, int, int, int, int len) {
       std::fill_n(log_odds_.begin() + static_cast<std::ptrdiff_t>(start), len, 0.0F);
-      std::fill_n(occupied_.begin() + static_cast<std::ptrdiff_t>(start), len, 0);
+      std::fill_n(solid_.begin() + static_cast<std::ptrdiff_t>(start), len, 0);
       std::fill_n(inflation_.begin() + static_cast<std::ptrdiff_t>(start), len, 0);
       std::fill_n(dynamic_.begin() + static_cast<std::ptrdiff_t>(start), len, 0);
     });
   }
   SetWindowMin(new_min);
-  // C: occupied cells that stay inflate the entering cells near them. They lie within r cells
+  // C: solid cells that stay inflate the entering cells near them. They lie within r cells
   // (per axis) of the entering cells: outside keep less r on each side the window moved to,
   // which Difference cuts into disjoint boxes, so each is visited once; each entering box
   // takes its part of the kernel.
@@ -493,9 +524,22 @@ void OccupancyMap::Slide(const Cell& new_min) {
   std::vector<std::pair<Eigen::Vector3i, Eigen::Vector3i>> entering;
   for (const Box& e : Difference(new_w, old_w)) entering.push_back(rel(e));
   for (const Box& band : Difference(keep, inner)) {
-    for_each_occupied(band, [&](const Cell& c) {
+    for_each_solid(band, [&](const Cell& c) {
       for (const auto& [lo, hi] : entering) AddKernel(c, 1, lo, hi);
     });
+  }
+  // D: moved down, the columns' extrusion changes at two places: the new top cell has no cell
+  // above it any more, and the entering bottom cells have the old bottom cell above them.
+  // (Moved up, the cells above the old top are unknown and not solid, and a cell's solidity
+  // depends only on the cells above it.)
+  const int dz = old_w.lo.z() - new_w.lo.z();
+  if (dz > 0 && options_.extrude_below_occupied) {
+    for (int x = 0; x < n_.x(); ++x) {
+      for (int y = 0; y < n_.y(); ++y) {
+        RefreshColumn(x, y, n_.z() - 1);
+        RefreshColumn(x, y, dz - 1);
+      }
+    }
   }
 }
 
@@ -669,15 +713,23 @@ Status OccupancyMap::InsertStaticPoints(const Eigen::Vector3d& origin_W, const s
   stats_.cells_changed = 0;
   std::uint32_t* touched = touched_bits_.data();
   std::uint32_t* hit_bits = hit_bits_.data();
+  // A cell whose state changes is listed, and its column re-derived once all are applied.
+  changed_.clear();
+  changed_.reserve(n_listed);
+  const bool extrude = options_.extrude_below_occupied;
   const auto apply = [&](std::uint32_t li, bool is_hit) {
-    // occupied_ is log_odds_ >= l_occ_ (this step and the resets keep it so): only the log-odds are read.
+    // The occupied bit is log_odds_ >= l_occ_ (this step and the resets keep it so): only the log-odds are read.
     const float before = log_odds_[li];
     const float lo = std::clamp(before + (is_hit ? l_hit_ : l_miss_), l_min_, l_max_);
     log_odds_[li] = lo;
     const bool occ = lo >= l_occ_;
     if (occ != (before >= l_occ_)) {
-      SetOccupied(GlobalOfLocal(li), li, occ);
+      changed_.push_back(li);
       ++stats_.cells_changed;
+    } else if (extrude && !occ && (lo <= l_free_) != (before <= l_free_)) {
+      // Unknown to free changes the column only under an extruded cell (the first update of a
+      // cell seen free, mostly); free to unknown may extrude the cell.
+      if (lo > l_free_ || (solid_[li] & kExtrudedBit) != 0) changed_.push_back(li);
     }
   };
   const std::size_t words = touched_bits_.size();
@@ -707,6 +759,10 @@ Status OccupancyMap::InsertStaticPoints(const Eigen::Vector3d& origin_W, const s
         apply(static_cast<std::uint32_t>(w * 32 + static_cast<std::size_t>(b)), ((hits >> b) & 1u) != 0);
       }
     }
+  }
+  for (const std::uint32_t li : changed_) {
+    const Eigen::Vector3i u = GlobalOfLocal(li) - window_min_;
+    RefreshColumn(u.x(), u.y(), u.z());
   }
   stats_.static_update_ms = timer.ElapsedMs();
   return Status::Ok();
@@ -1037,9 +1093,8 @@ void OccupancyMap::StaticOccupiedPoints(const Eigen::Vector3d& lo_W, const Eigen
   if ((hi.array() < lo.array()).any()) return;
   // Along z a column's slots are contiguous up to one wrap: at most two byte runs per column.
   const double res = options_.resolution_m;
-  ForEachOccupied(
-      Box{lo, hi + Eigen::Vector3i::Ones()}, window_min_, n_, axis_table_.data(), occupied_.data(),
-      [&](const Cell& c) { out.emplace_back((c.x() + 0.5) * res, (c.y() + 0.5) * res, (c.z() + 0.5) * res); });
+  ForEachSolid(Box{lo, hi + Eigen::Vector3i::Ones()}, window_min_, n_, axis_table_.data(), solid_.data(),
+               [&](const Cell& c) { out.emplace_back((c.x() + 0.5) * res, (c.y() + 0.5) * res, (c.z() + 0.5) * res); });
 }
 
 }  // namespace dynfly::map

@@ -184,16 +184,53 @@ std::vector<Cell> OccupiedCells(const OccupancyMap& map) {
   return out;
 }
 
-// Compares InflationCount and StaticInflated of every window cell with a from-scratch count
-// over the map's own occupied cells. Returns the number of mismatching cells.
+// The solid cells of window w from the cell states (the header's contract, written here from
+// the other end): an occupied cell; with extrude_below_occupied also an unknown cell whose
+// center is at least extrude_min_z_m high and whose nearest cell above it that is not unknown,
+// within the window, is occupied.
+template <class StateFn>
+std::vector<Cell> SolidCellsFromStates(const WindowIndex& w, const MapOptions& o, StateFn state) {
+  std::vector<Cell> out;
+  w.ForEach([&](const Cell& c) {
+    const CellState s = state(c);
+    bool solid = s == CellState::kOccupied;
+    if (!solid && s == CellState::kUnknown && o.extrude_below_occupied &&
+        Center(c, o.resolution_m).z() >= o.extrude_min_z_m) {
+      for (Cell a = c + Cell(0, 0, 1); w.In(a); a.z() += 1) {
+        const CellState sa = state(a);
+        if (sa == CellState::kUnknown) continue;
+        solid = sa == CellState::kOccupied;
+        break;
+      }
+    }
+    if (solid) out.push_back(c);
+  });
+  return out;
+}
+std::vector<Cell> SolidCells(const OccupancyMap& map) {
+  return SolidCellsFromStates(WindowIndex(map), map.options(), [&](const Cell& c) { return map.StaticState(c); });
+}
+
+// Compares InflationCount, StaticInflated and StaticExtruded of every window cell with a
+// from-scratch count over the solid cells of the map's own cell states. Returns the number of
+// mismatching cells.
 int CheckInflation(const OccupancyMap& map, std::string* first) {
   const WindowIndex w(map);
-  const std::vector<int> expect = InflationFromScratch(w, OccupiedCells(map), map.InflationKernel());
+  const std::vector<Cell> solid = SolidCells(map);
+  std::vector<char> is_solid(w.size(), 0);
+  for (const Cell& c : solid) is_solid[w(c)] = 1;
+  const std::vector<int> expect = InflationFromScratch(w, solid, map.InflationKernel());
   int bad = 0;
   w.ForEach([&](const Cell& c) {
     const int e = expect[w(c)];
-    if (map.InflationCount(c) != e || map.StaticInflated(c, UnknownIs::kFree) != (e > 0)) {
-      if (bad++ == 0 && first) *first = "cell " + Str(c) + " count " + std::to_string(map.InflationCount(c)) + " expected " + std::to_string(e);
+    const bool extruded = is_solid[w(c)] && map.StaticState(c) != CellState::kOccupied;
+    if (map.InflationCount(c) != e || map.StaticInflated(c, UnknownIs::kFree) != (e > 0) ||
+        map.StaticExtruded(c) != extruded) {
+      if (bad++ == 0 && first) {
+        *first = "cell " + Str(c) + " count " + std::to_string(map.InflationCount(c)) + " expected " +
+                 std::to_string(e) + ", extruded " + std::to_string(map.StaticExtruded(c)) + " expected " +
+                 std::to_string(extruded);
+      }
     }
   });
   return bad;
@@ -370,17 +407,17 @@ class ReferenceMap {
   int beyond_far_ = 0;     // points in the window beyond far_hit_range_m
 };
 
-// Every window cell: state, probability (1e-5), and the inflation count against a from-scratch
-// count over the reference's occupied cells with the map's kernel.
+// Every window cell: state, probability (1e-5), extrusion, and the inflation count against a
+// from-scratch count over the solid cells of the reference's states with the map's kernel.
 int CompareWithReference(const OccupancyMap& map, const ReferenceMap& ref, std::string* first) {
   const WindowIndex w(map);
   std::vector<double> l(w.size());
-  std::vector<Cell> occupied;
-  w.ForEach([&](const Cell& c) {
-    l[w(c)] = ref.LogOdds(c);
-    if (ref.StateOf(l[w(c)]) == CellState::kOccupied) occupied.push_back(c);
-  });
-  const std::vector<int> inflation = InflationFromScratch(w, occupied, map.InflationKernel());
+  w.ForEach([&](const Cell& c) { l[w(c)] = ref.LogOdds(c); });
+  const std::vector<Cell> solid =
+      SolidCellsFromStates(w, map.options(), [&](const Cell& c) { return ref.StateOf(l[w(c)]); });
+  std::vector<char> extruded(w.size(), 0);
+  for (const Cell& c : solid) extruded[w(c)] = ref.StateOf(l[w(c)]) != CellState::kOccupied;
+  const std::vector<int> inflation = InflationFromScratch(w, solid, map.InflationKernel());
   int bad = 0;
   w.ForEach([&](const Cell& c) {
     const CellState s = map.StaticState(c);
@@ -388,11 +425,12 @@ int CompareWithReference(const OccupancyMap& map, const ReferenceMap& ref, std::
     const int n = map.InflationCount(c);
     const CellState es = ref.StateOf(l[w(c)]);
     const double ep = ReferenceMap::ProbabilityOf(l[w(c)]);
-    if (s != es || std::abs(p - ep) > 1e-5 || n != inflation[w(c)]) {
+    const bool x = map.StaticExtruded(c);
+    if (s != es || std::abs(p - ep) > 1e-5 || n != inflation[w(c)] || x != (extruded[w(c)] != 0)) {
       if (bad++ == 0 && first) {
         std::ostringstream m;
-        m << "cell " << Str(c) << ": state " << Str(s) << " / expected " << Str(es) << ", p " << p << " / " << ep << ", inflation " << n
-          << " / " << inflation[w(c)];
+        m << "cell " << Str(c) << ": state " << Str(s) << " / expected " << Str(es) << ", p " << p << " / " << ep
+          << ", inflation " << n << " / " << inflation[w(c)] << ", extruded " << x << " / " << int{extruded[w(c)]};
         *first = m.str();
       }
     }
@@ -413,6 +451,7 @@ struct RunCounts {
   int rays = 0;
   int far_hits = 0;    // cells hit only by points beyond ray_range_m (far_hit_range_m), summed over batches
   int beyond_far = 0;  // points in the window beyond far_hit_range_m (misses only)
+  int extruded = 0;    // extruded cells, summed over the batches
 };
 
 void RunAgainstReference(const MapOptions& o, std::uint64_t seed, int batches, RunCounts& counts) {
@@ -431,6 +470,7 @@ void RunAgainstReference(const MapOptions& o, std::uint64_t seed, int batches, R
   int compared = 0;
   int ambiguous = 0;
   int total_rays = 0;
+  int extruded = 0;
   for (int b = 0; b < batches; ++b) {
     if (b > 0) {
       if (u01(rng) < 0.1) {
@@ -470,12 +510,13 @@ void RunAgainstReference(const MapOptions& o, std::uint64_t seed, int batches, R
     ++compared;
     ASSERT_EQ(bad, 0) << "batch " << b << ": " << bad << " cells differ; first: " << first;
     ASSERT_EQ(map.stats().far_hits, static_cast<std::size_t>(ref.last_far_only())) << "batch " << b;
+    WindowIndex(map).ForEach([&](const Cell& c) { extruded += map.StaticExtruded(c) ? 1 : 0; });
   }
   EXPECT_EQ(compared, batches);
   EXPECT_EQ(map.stats().slides, static_cast<std::size_t>(slides));
   EXPECT_LT(ambiguous, total_rays / 8) << "the filter should drop few rays";
   counts = RunCounts{slides,    resets,     cut_rays,       ref.occupied_events(), ref.cleared(),
-                     ambiguous, total_rays, ref.far_hits(), ref.beyond_far()};
+                     ambiguous, total_rays, ref.far_hits(), ref.beyond_far(),      extruded};
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -495,8 +536,11 @@ TEST(OccupancyMapReference, RingBufferMatchesGlobalReferenceAt10cm) {
   EXPECT_GT(n.resets, 3);
   EXPECT_GT(n.cut_rays, 1000);
   EXPECT_GT(n.occupied_events, 500);
-  std::cout << "[          ] slides " << n.slides << ", resets " << n.resets << ", cut rays " << n.cut_rays << ", occupied "
-            << n.occupied_events << ", cleared " << n.cleared << ", rays " << n.rays << " (" << n.ambiguous << " ambiguous, not fed)\n";
+  EXPECT_GT(n.extruded, 10000);
+  std::cout << "[          ] slides " << n.slides << ", resets " << n.resets << ", cut rays " << n.cut_rays
+            << ", occupied " << n.occupied_events << ", cleared " << n.cleared << ", rays " << n.rays << " ("
+            << n.ambiguous << " ambiguous, not fed)"
+            << ", extruded " << n.extruded << "\n";
 }
 
 TEST(OccupancyMapReference, RingBufferMatchesGlobalReferenceAt20cmWithOtherConstantsWithoutDedupe) {
@@ -801,6 +845,7 @@ TEST(OccupancyMapTraversal, LineOfSightMatchesExactCrossingOfASingleObstacle) {
   const double res = 0.1;
   MapOptions o = SmallOptions(res);
   o.inflation_radius_m = 0.0;
+  o.extrude_below_occupied = false;  // one obstacle cell, not the unknown column under it
   OccupancyMap map(o);
   ASSERT_TRUE(map.SetRobotPosition(Eigen::Vector3d(0.04, 0.02, 0.03)).ok());
   const Eigen::Vector3f xp(0.637F, 0.412F, 0.263F);
@@ -913,6 +958,80 @@ TEST(OccupancyMapInflation, IncrementalMatchesFromScratchAfterUpdatesClearsAndSl
   EXPECT_GT(became_free, 20);
   EXPECT_GT(became_occupied, 40);
   EXPECT_GT(map.stats().slides, 10U);
+}
+
+// Unseen space under what was seen: an unknown column under an occupied cell is solid (and
+// inflated) down to extrude_min_z_m, a cell seen free ends it, and the column's source leaving
+// the window top (a slide down) ends it too; with the option off nothing is extruded.
+TEST(OccupancyMapExtrusion, UnknownCellsUnderAnOccupiedCellAreSolidUntilSeen) {
+  MapOptions o = SmallOptions(0.1);
+  o.extrude_min_z_m = -0.3;
+  OccupancyMap map(o);
+  const Eigen::Vector3d robot(0.05, 0.05, 0.55);
+  ASSERT_TRUE(map.SetRobotPosition(robot).ok());  // window z in [-0.5, 1.5)
+  // A horizontal ray to a cell at z = 1.05: the cells before it free, it occupied.
+  ASSERT_TRUE(map.InsertStaticPoints(Eigen::Vector3d(0.05, 0.05, 1.05), {Eigen::Vector3f(1.05F, 0.05F, 1.05F)}).ok());
+  const auto at = [&](double z) { return map.CellOf(Eigen::Vector3d(1.05, 0.05, z)); };
+  EXPECT_EQ(map.StaticState(at(1.05)), CellState::kOccupied);
+  EXPECT_FALSE(map.StaticExtruded(at(1.05)));
+  EXPECT_FALSE(map.StaticExtruded(at(1.15)));  // above: unknown, not solid
+  for (double z = 0.95; z > -0.3; z -= 0.1) {
+    EXPECT_EQ(map.StaticState(at(z)), CellState::kUnknown) << z;
+    EXPECT_TRUE(map.StaticExtruded(at(z))) << z;
+    EXPECT_TRUE(map.Blocked(Eigen::Vector3d(1.05, 0.05, z), UnknownIs::kFree)) << z;
+  }
+  EXPECT_FALSE(map.StaticExtruded(at(-0.35)));  // center below extrude_min_z_m
+  EXPECT_TRUE(map.StaticInflated(map.CellOf(Eigen::Vector3d(1.05, 0.25, 0.05)), UnknownIs::kFree));  // 0.2 m beside
+  EXPECT_EQ(CheckInflation(map, nullptr), 0);
+  // A ray through the column at z = 0.55 sees that cell free: the cells above it stay solid,
+  // those below it are unknown again.
+  ASSERT_TRUE(map.InsertStaticPoints(Eigen::Vector3d(0.05, 0.05, 0.55), {Eigen::Vector3f(1.55F, 0.05F, 0.55F)}).ok());
+  EXPECT_EQ(map.StaticState(at(0.55)), CellState::kFree);
+  EXPECT_TRUE(map.StaticExtruded(at(0.65)));
+  EXPECT_FALSE(map.StaticExtruded(at(0.45)));
+  EXPECT_FALSE(map.StaticExtruded(at(-0.25)));
+  EXPECT_EQ(CheckInflation(map, nullptr), 0);
+  // Down by 0.6 m: the occupied cell leaves at the top, its column is unknown and not solid.
+  ASSERT_TRUE(map.SetRobotPosition(Eigen::Vector3d(0.05, 0.05, -0.05)).ok());
+  ASSERT_FALSE(map.InWindow(at(1.05)));
+  EXPECT_FALSE(map.StaticExtruded(at(0.85)));
+  EXPECT_EQ(CheckInflation(map, nullptr), 0);
+  // Off: nothing extruded.
+  o.extrude_below_occupied = false;
+  OccupancyMap off(o);
+  ASSERT_TRUE(off.SetRobotPosition(robot).ok());
+  ASSERT_TRUE(off.InsertStaticPoints(Eigen::Vector3d(0.05, 0.05, 1.05), {Eigen::Vector3f(1.05F, 0.05F, 1.05F)}).ok());
+  EXPECT_FALSE(off.StaticExtruded(off.CellOf(Eigen::Vector3d(1.05, 0.05, 0.95))));
+  EXPECT_FALSE(off.Blocked(Eigen::Vector3d(1.05, 0.05, 0.55), UnknownIs::kFree));
+  EXPECT_EQ(CheckInflation(off, nullptr), 0);
+}
+
+// A window sliding down and up over columns with extruded cells, against the from-scratch
+// count after every move (the top cell's source leaving, entering cells under a solid bottom).
+TEST(OccupancyMapExtrusion, SlidesUpAndDownKeepTheColumnsConsistent) {
+  MapOptions o = SmallOptions(0.1);
+  o.extrude_min_z_m = -10.0;
+  OccupancyMap map(o);
+  std::mt19937_64 rng(4242);
+  Eigen::Vector3d robot(0.03, 0.02, 0.04);
+  ASSERT_TRUE(map.SetRobotPosition(robot).ok());
+  int extruded_seen = 0;
+  for (int step = 0; step < 60; ++step) {
+    Points pts;
+    for (int i = 0; i < 40; ++i) {  // points above the sensor: columns under them stay unknown
+      pts.push_back(
+          (robot + Uniform(rng, Eigen::Vector3d(-1.5, -1.5, 0.3), Eigen::Vector3d(1.5, 1.5, 0.9))).cast<float>());
+    }
+    ASSERT_TRUE(map.InsertStaticPoints(robot, pts).ok());
+    robot.z() += (step / 10) % 2 == 0 ? -0.35 : 0.35;  // ten moves down, ten up, ...
+    robot.x() += 0.05;
+    ASSERT_TRUE(map.SetRobotPosition(robot).ok());
+    std::string first;
+    ASSERT_EQ(CheckInflation(map, &first), 0) << "step " << step << ": " << first;
+    WindowIndex(map).ForEach([&](const Cell& c) { extruded_seen += map.StaticExtruded(c) ? 1 : 0; });
+  }
+  EXPECT_GT(map.stats().slides, 40U);
+  EXPECT_GT(extruded_seen, 10000);
 }
 
 // The kernel is the ball of inflation_radius_m: every offset k with |k| * resolution <=
@@ -1332,7 +1451,7 @@ struct SlideReport {
 SlideReport CheckAfterSlide(const OccupancyMap& map, const std::unordered_map<std::int64_t, Snapshot>& snap, const WindowIndex& kept) {
   SlideReport r;
   const WindowIndex w(map);
-  const std::vector<int> inflation = InflationFromScratch(w, OccupiedCells(map), map.InflationKernel());
+  const std::vector<int> inflation = InflationFromScratch(w, SolidCells(map), map.InflationKernel());
   w.ForEach([&](const Cell& c) {
     const CellState s = map.StaticState(c);
     const double p = map.StaticProbability(c);
@@ -1517,8 +1636,9 @@ TEST(OccupancyMapQueries, StaticOccupiedPointsMatchesBruteForce) {
   QueryScene s;
   const OccupancyMap& m = s.map;
   const double res = m.options().resolution_m;
-  const std::vector<Cell> occupied = OccupiedCells(m);
+  const std::vector<Cell> occupied = SolidCells(m);  // the occupied cells and the extruded ones
   ASSERT_GT(occupied.size(), 300U);
+  ASSERT_GT(occupied.size(), OccupiedCells(m).size());
   std::mt19937_64 rng(707);
   std::vector<Eigen::Vector3d> out;
   int nonempty = 0;
@@ -1836,13 +1956,16 @@ TEST(OccupancyMapQueries, StaticOccupiedPointsAfterSlidesMatchesTheCellStates) {
     for (int x = a.x(); x <= b.x(); ++x)
       for (int y = a.y(); y <= b.y(); ++y)
         for (int z = a.z(); z <= b.z(); ++z)
-          if (m.StaticState(Cell(x, y, z)) == CellState::kOccupied) expect.insert(Key(Cell(x, y, z)));
+          if (m.StaticState(Cell(x, y, z)) == CellState::kOccupied || m.StaticExtruded(Cell(x, y, z)))
+            expect.insert(Key(Cell(x, y, z)));
     EXPECT_EQ(got, expect) << "box " << i;
   }
 }
 
 TEST(OccupancyMapReview, InfiniteBoxBoundsStillBound) {
-  OccupancyMap map(SmallOptions(0.1));
+  MapOptions o = SmallOptions(0.1);
+  o.extrude_below_occupied = false;  // the one occupied cell alone
+  OccupancyMap map(o);
   ASSERT_TRUE(map.SetRobotPosition({0.05, 0.05, 1.05}).ok());
   ASSERT_TRUE(map.InsertStaticPoints({0.05, 0.05, 1.05}, {Eigen::Vector3f(1.05F, 0.05F, 1.05F)}).ok());
   std::vector<Eigen::Vector3d> out;

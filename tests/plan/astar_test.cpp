@@ -354,6 +354,43 @@ TEST(AStar, FlightBandConfinesThePath) {
   EXPECT_LE(top, 2.0 + 1e-9);
 }
 
+// A wall seen only at its top (the sensor looked up at it), its lower part unknown: with the
+// map's extrusion the search goes over or around it; without, it went through the unseen part.
+TEST(AStar, AWallSeenOnlyAtItsTopIsNotPassedUnderneath) {
+  const Eigen::Vector3d robot(0.05, 0.05, 1.55);
+  std::vector<Eigen::Vector3d> top;  // x = 1.05, |y| <= 2, z in [1.65, 2.45]
+  for (double y = -1.95; y < 2.0; y += 0.1)
+    for (double z = 1.65; z < 2.5; z += 0.1) top.emplace_back(1.05, y, z);
+  const Eigen::Vector3d start(-1.05, 0.05, 0.75), goal(2.45, 0.05, 0.75);
+  const auto crosses_the_wall = [](const SearchResult& r) {
+    for (std::size_t i = 1; i < r.path.size(); ++i) {
+      const Eigen::Vector3d& a = r.path[i - 1];
+      const Eigen::Vector3d& b = r.path[i];
+      if ((a.x() < 1.0) == (b.x() < 1.0)) continue;
+      const Eigen::Vector3d m = 0.5 * (a + b);
+      if (std::abs(m.y()) < 2.0 && m.z() < 2.5) return true;
+    }
+    return false;
+  };
+  for (const bool extrude : {true, false}) {
+    SCOPED_TRACE(extrude ? "extruded" : "not extruded");
+    map::MapOptions o = SmallWindow(0.1, Eigen::Vector3d(6, 6, 3));
+    o.extrude_below_occupied = extrude;
+    map::OccupancyMap m(o);
+    ASSERT_TRUE(m.SetRobotPosition(robot).ok());
+    Occupy(m, robot, top);
+    ASSERT_EQ(m.StaticState(m.CellOf(Eigen::Vector3d(1.05, 0.05, 0.75))), map::CellState::kUnknown);
+    AStar astar(m, WholeWindow());
+    const SearchResult r = astar.Search(start, goal);
+    ASSERT_EQ(r.status, SearchStatus::kFound) << r.message;
+    ExpectValidGridPath(m, r, map::UnknownIs::kFree);
+    EXPECT_EQ(crosses_the_wall(r), !extrude);
+    if (extrude) {
+      EXPECT_GT(r.cost_m, 3.5 + 1.0);  // the detour over or around
+    }
+  }
+}
+
 TEST(AStar, SearchDoesNotAllocateAfterTheFirst) {
 #if defined(__SANITIZE_ADDRESS__)
   GTEST_SKIP() << "allocation counting needs the replaced operator new, which AddressSanitizer builds keep their own";

@@ -19,6 +19,7 @@ inline map::MapOptions SmallWindow(double inflation_m = 0.1, Eigen::Vector3d siz
   o.window_size_m = size_m;
   o.inflation_radius_m = inflation_m;
   o.ray_range_m = 1000.0;
+  o.extrude_below_occupied = false;  // the cells a test occupies are its whole world
   return o;
 }
 

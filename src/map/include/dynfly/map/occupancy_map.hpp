@@ -18,7 +18,18 @@
 // inflation_radius_m is kept incrementally: a cell that becomes occupied (or stops being) adds
 // (or removes) one count on every cell of a ball of that radius around it, so the cost follows
 // the changes, not the map size.
-// Cost: O(cells crossed) per batch plus O(changed cells * kernel); a point query is O(1).
+// Unseen space under what was seen (extrude_below_occupied, ours; docs/map.md): an unknown
+// cell (never updated, or between p_free and p_occ) whose cell above is occupied or itself
+// such a cell is solid too, down to the first free or occupied cell or extrude_min_z_m. Trunks
+// and walls stand on the ground, but a sensor that does not look down (the Mid-360 sees 7
+// degrees below the horizon, the camera 29) leaves their lower parts unseen where the vehicle
+// descends next to them, and an optimistic planner took that unknown space for free. Solid
+// cells inflate as occupied ones do; StaticState still gives the observed state (an extruded
+// cell is unknown); StaticExtruded tells them apart. A cell whose state changes re-derives the bytes of its
+// column below it, down to the first that does not change; a slide down, the column at its
+// new top and at its first entering cell.
+// Cost: O(cells crossed) per batch plus O((changed + newly solid or no longer solid cells) *
+// kernel); a point query is O(1).
 // Rays are walked 16 to a vector with AVX-512 where the CPU has it (simd_ray_walk), one by
 // one otherwise: the same cells either way.
 //
@@ -68,6 +79,8 @@ struct MapOptions {
   double unseen_after_s = 0.05;                               // ... once unseen this long (1.5 frames at 30 Hz); ours
   bool dedupe_end_cells = true;                               // one ray per end cell and batch (ROG-Map's input filter)
   bool simd_ray_walk = true;  // walk rays 16 at a time with AVX-512 where the CPU has it
+  bool extrude_below_occupied = true;  // unknown cells under an occupied one are solid; ours
+  double extrude_min_z_m = 0.0;        // ... if their centers are at least this high (W); ours
 
   template <class Self, class V>
   static void VisitFields(Self& s, V& v) {
@@ -94,6 +107,12 @@ struct MapOptions {
     v("dedupe_end_cells", s.dedupe_end_cells, "-", "cast one ray per end cell and batch (the first point in it)");
     v("simd_ray_walk", s.simd_ray_walk, "-",
       "walk rays 16 at a time with AVX-512 when the CPU has it (the same cells as the scalar walk)");
+    v("extrude_below_occupied", s.extrude_below_occupied, "-",
+      "an unknown cell under an occupied cell (or under such a cell) is solid: inflated and blocking like an "
+      "occupied one");
+    v("extrude_min_z_m", s.extrude_min_z_m, "m",
+      "only cells whose center is at least this high (W) are extruded; the ground, or the flight box's floor less "
+      "inflation_radius_m");
   }
   Status Validate() const;
 };
@@ -138,7 +157,9 @@ class OccupancyMap {
   CellState StaticState(const Cell& c) const;
   double StaticProbability(const Cell& c) const;
   bool StaticOccupied(const Cell& c, UnknownIs unknown) const;     // raw
-  bool StaticInflated(const Cell& c, UnknownIs unknown) const;     // within d_rad of an occupied cell
+  bool StaticInflated(const Cell& c, UnknownIs unknown) const;     // within d_rad of a solid cell
+  // Unknown, but solid as the column above it is (extrude_below_occupied).
+  bool StaticExtruded(const Cell& c) const;
   bool DynamicOccupied(const Cell& c) const;
   // Every cell of the dynamic layer, once each, sorted (for display and tests; allocates).
   // Cost: the cells marked by the last update, plus a sort.
@@ -152,7 +173,8 @@ class OccupancyMap {
   bool LineOfSight(const Eigen::Vector3d& a_W, const Eigen::Vector3d& b_W, UnknownIs unknown) const;
   // The same against the static inflated layer alone (the corridor's visibility test).
   bool StaticLineOfSight(const Eigen::Vector3d& a_W, const Eigen::Vector3d& b_W, UnknownIs unknown) const;
-  // Centers of the raw occupied static cells in the box [lo, hi] (the corridor builder's input).
+  // Centers of the solid static cells (occupied or extruded) in the box [lo, hi] (the corridor
+  // builder's input).
   void StaticOccupiedPoints(const Eigen::Vector3d& lo_W, const Eigen::Vector3d& hi_W, std::vector<Eigen::Vector3d>& out) const;
   // Searches over the window (the planner's A*) address a cell by its window-relative index
   // u = c - window_min() (0 <= u < size() per axis): LocalOfWindow gives its slot, and
@@ -167,9 +189,10 @@ class OccupancyMap {
   // What StaticInflated(c) gives, for the window-relative slot li (no checks). O(1).
   bool StaticInflatedLocal(std::size_t li, UnknownIs unknown) const {
     if (inflation_[li] > 0) return true;
-    return unknown == UnknownIs::kOccupied && !occupied_[li] && log_odds_[li] > l_free_;
+    return unknown == UnknownIs::kOccupied && (solid_[li] & kOccupiedBit) == 0 && log_odds_[li] > l_free_;
   }
-  // Number of occupied cells within the inflation ball of c (what StaticInflated tests).
+  // Number of solid cells (occupied or extruded) within the inflation ball of c (what
+  // StaticInflated tests).
   int InflationCount(const Cell& c) const;
 
   const MapOptions& options() const { return options_; }
@@ -186,7 +209,10 @@ class OccupancyMap {
   Cell GlobalOfLocal(std::size_t li) const;  // the inverse of Local
   template <class BlockedFn>
   bool Walk(const Eigen::Vector3d& a_W, const Eigen::Vector3d& b_W, UnknownIs unknown, BlockedFn blocked) const;
-  void SetOccupied(const Cell& c, std::size_t li, bool occupied);
+  // Re-derives the solid byte of window-relative cell (ux, uy, uz) from its log-odds and the
+  // cell above, then of the cells below, down to the first whose byte does not change; a cell
+  // whose solidity changes adds or removes its kernel. O(cells changed * kernel).
+  void RefreshColumn(int ux, int uy, int uz);
   // Adds delta (modulo 2^16) to the inflation count of the cells of c's inflation kernel
   // within [lo, hi) (window-relative cells). O(kernel cells).
   void AddKernel(const Cell& c, std::uint16_t delta, const Eigen::Vector3i& lo, const Eigen::Vector3i& hi);
@@ -217,7 +243,13 @@ class OccupancyMap {
   double inv_res_ = 10.0;
   float l_hit_, l_miss_, l_free_, l_occ_, l_min_, l_max_;
   std::vector<float> log_odds_;
-  std::vector<std::uint8_t> occupied_;
+  // Per cell: kOccupiedBit (log-odds >= l_occ) or kExtrudedBit (unknown, under a solid cell); a
+  // cell is solid, and inflates, when either is set.
+  static constexpr std::uint8_t kOccupiedBit = 1;
+  static constexpr std::uint8_t kExtrudedBit = 2;
+  std::vector<std::uint8_t> solid_;
+  int extrude_floor_u_ = 0;             // window-relative z of the lowest cell that may be extruded
+  std::vector<std::uint32_t> changed_;  // cells of the current batch whose state changed
   std::vector<std::uint16_t> inflation_;
   std::vector<std::uint8_t> dynamic_;
   struct Run {
