@@ -43,7 +43,7 @@ system::NavigatorOptions NavigatorOptionsFor(const sim::Scene& scene, system::Pl
   o.search.bounds_max_m.z() = std::min(o.search.bounds_max_m.z(), scene.bounds_min_W.z() + 4.0);
   // Unseen space is extruded under what was seen down to where it could still inflate a cell
   // of the flight box (docs/map.md); a configure hook that changes the box or the radius
-  // sets this again.
+  // must set this again.
   o.map.extrude_min_z_m = o.search.bounds_min_m.z() - o.map.inflation_radius_m;
   o.corridor.bounds_min_m = scene.bounds_min_W + Eigen::Vector3d::Constant(0.3);
   o.corridor.bounds_max_m = scene.bounds_max_W - Eigen::Vector3d::Constant(0.3);

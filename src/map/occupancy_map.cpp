@@ -715,7 +715,6 @@ Status OccupancyMap::InsertStaticPoints(const Eigen::Vector3d& origin_W, const s
   std::uint32_t* hit_bits = hit_bits_.data();
   // A cell whose state changes is listed, and its column re-derived once all are applied.
   changed_.clear();
-  changed_.reserve(n_listed);
   const bool extrude = options_.extrude_below_occupied;
   const auto apply = [&](std::uint32_t li, bool is_hit) {
     // The occupied bit is log_odds_ >= l_occ_ (this step and the resets keep it so): only the log-odds are read.
@@ -727,8 +726,8 @@ Status OccupancyMap::InsertStaticPoints(const Eigen::Vector3d& origin_W, const s
       changed_.push_back(li);
       ++stats_.cells_changed;
     } else if (extrude && !occ && (lo <= l_free_) != (before <= l_free_)) {
-      // Unknown to free changes the column only under an extruded cell (the first update of a
-      // cell seen free, mostly); free to unknown may extrude the cell.
+      // Unknown to free changes the column only where the cell itself was extruded (mostly at
+      // its first update); free to unknown may extrude the cell.
       if (lo > l_free_ || (solid_[li] & kExtrudedBit) != 0) changed_.push_back(li);
     }
   };

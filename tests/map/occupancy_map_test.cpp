@@ -984,7 +984,7 @@ TEST(OccupancyMapExtrusion, UnknownCellsUnderAnOccupiedCellAreSolidUntilSeen) {
   EXPECT_TRUE(map.StaticInflated(map.CellOf(Eigen::Vector3d(1.05, 0.25, 0.05)), UnknownIs::kFree));  // 0.2 m beside
   EXPECT_EQ(CheckInflation(map, nullptr), 0);
   // A ray through the column at z = 0.55 sees that cell free: the cells above it stay solid,
-  // those below it are unknown again.
+  // those below it are unknown and no longer solid.
   ASSERT_TRUE(map.InsertStaticPoints(Eigen::Vector3d(0.05, 0.05, 0.55), {Eigen::Vector3f(1.55F, 0.05F, 0.55F)}).ok());
   EXPECT_EQ(map.StaticState(at(0.55)), CellState::kFree);
   EXPECT_TRUE(map.StaticExtruded(at(0.65)));

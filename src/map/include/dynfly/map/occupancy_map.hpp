@@ -15,19 +15,21 @@
 // with far_hit_range_m set (off by default) its own cell within that range is a hit as well
 // (nothing between the cut and it). A cell is occupied when its probability is >= p_occ,
 // free when <= p_free, unknown in between (and before any update). Inflation by
-// inflation_radius_m is kept incrementally: a cell that becomes occupied (or stops being) adds
-// (or removes) one count on every cell of a ball of that radius around it, so the cost follows
-// the changes, not the map size.
+// inflation_radius_m is kept incrementally: a cell that becomes solid (occupied, or
+// extruded as below; or stops being) adds (or removes) one count on every cell of a ball of
+// that radius around it, so the cost follows the changes, not the map size.
+//
 // Unseen space under what was seen (extrude_below_occupied, ours; docs/map.md): an unknown
 // cell (never updated, or between p_free and p_occ) whose cell above is occupied or itself
-// such a cell is solid too, down to the first free or occupied cell or extrude_min_z_m. Trunks
-// and walls stand on the ground, but a sensor that does not look down (the Mid-360 sees 7
-// degrees below the horizon, the camera 29) leaves their lower parts unseen where the vehicle
-// descends next to them, and an optimistic planner took that unknown space for free. Solid
-// cells inflate as occupied ones do; StaticState still gives the observed state (an extruded
-// cell is unknown); StaticExtruded tells them apart. A cell whose state changes re-derives the bytes of its
-// column below it, down to the first that does not change; a slide down, the column at its
-// new top and at its first entering cell.
+// such a cell is solid too, down to the first free or occupied cell or extrude_min_z_m.
+// Trunks and walls stand on the ground, but a sensor that does not look down (the Mid-360
+// sees 7 degrees below the horizon, the camera 29) leaves their lower parts unseen where the
+// vehicle descends next to them, and an optimistic planner took that unknown space for free.
+// Solid cells inflate as occupied ones do; StaticState still gives the observed state (an
+// extruded cell is unknown); StaticExtruded tells them apart. A cell whose state changes
+// re-derives the bytes of its column below it, down to the first that does not change; a
+// slide down, the column at its new top and at its first entering cell.
+//
 // Cost: O(cells crossed) per batch plus O((changed + newly solid or no longer solid cells) *
 // kernel); a point query is O(1).
 // Rays are walked 16 to a vector with AVX-512 where the CPU has it (simd_ray_walk), one by
@@ -79,7 +81,7 @@ struct MapOptions {
   double unseen_after_s = 0.05;                               // ... once unseen this long (1.5 frames at 30 Hz); ours
   bool dedupe_end_cells = true;                               // one ray per end cell and batch (ROG-Map's input filter)
   bool simd_ray_walk = true;  // walk rays 16 at a time with AVX-512 where the CPU has it
-  bool extrude_below_occupied = true;  // unknown cells under an occupied one are solid; ours
+  bool extrude_below_occupied = true;  // unknown cells under an occupied or extruded one: solid; ours
   double extrude_min_z_m = 0.0;        // ... if their centers are at least this high (W); ours
 
   template <class Self, class V>

@@ -74,7 +74,8 @@ struct SearchOptions {
     v("max_time_ms", s.max_time_ms, "ms", "wall time before the search gives up with budget_exceeded (0 = no limit)");
     v("bounds_min_m", s.bounds_min_m, "m", "lower corner of the box the path's cell centers must lie in (W)");
     v("bounds_max_m", s.bounds_max_m, "m", "upper corner of that box (W)");
-    v("unknown_is_free", s.unknown_is_free, "-", "unknown cells (never observed) are passable");
+    v("unknown_is_free", s.unknown_is_free, "-",
+      "unknown cells (neither free nor occupied) are passable, except where the map extrudes them");
     v("goal_margin_m", s.goal_margin_m, "m", "a goal outside the window is projected this far inside its border");
     v("max_snap_m", s.max_snap_m, "m", "a start or goal in an obstacle is moved to the nearest free cell within this distance");
     v("clearance_weight", s.clearance_weight, "-",
